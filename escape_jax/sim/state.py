@@ -123,17 +123,19 @@ def initial_state(scene: Scene, agent_xz, yaw, horizon) -> WorldState:
 
 
 def enclosed(state: WorldState) -> jax.Array:
-    """bool[O]: the object sits (up to three levels deep) inside a closed openable."""
+    """bool[O]: the object is shut away: some ancestor (up to three levels) is a closed
+    openable, or is the held object (a bowl's contents travel hidden with the bowl)."""
     from escape_jax.categories import type_tables  # local: keeps import order simple
 
     openable = jnp.asarray(type_tables()["openable"])[state.scene.obj_type]
-    closed_box = openable & ~state.obj_open
+    idx = jnp.arange(state.obj_active.shape[0])
+    hides = (openable & ~state.obj_open) | (idx == state.held)
     hidden = jnp.zeros_like(state.obj_active)
     parent = state.obj_parent
     for _ in range(3):
         valid = parent >= 0
         p = jnp.maximum(parent, 0)
-        hidden = hidden | (valid & closed_box[p])
+        hidden = hidden | (valid & hides[p])
         parent = jnp.where(valid, state.obj_parent[p], -1)
     return hidden
 
