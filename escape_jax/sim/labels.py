@@ -1,0 +1,71 @@
+"""Training labels for each frame (training only: the agent never sees them at test time).
+
+* Image labels are the renderer's semantic and instance images and depth.
+* The semantic map label is the paper's cumulative bird's-eye target: a G x G x 87 multi-hot
+  grid holding every class observed from the first step to this one. Each rendered pixel is
+  lifted to the world with its true depth and lands in a memory cell (grid of
+  `escape_jax.geometry`: cell (G//2, G//2) centred on the episode's start). Floor is kept only
+  where nothing else has been seen in the cell, so "navigable" = only Floor on.
+* The monitor label says, per class, whether some instance of it is visible within 1.5 m and the
+  interaction the current subgoal needs would succeed on it from here (tried on the true state).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from escape_jax import categories as cat
+from escape_jax import geometry
+from escape_jax.config import SimConfig
+from escape_jax.sim import actions as act
+from escape_jax.sim.state import WorldState
+
+
+def lift_pixels(depth: jax.Array, xz: jax.Array, yaw, horizon, cfg: SimConfig) -> jax.Array:
+    """f32[H,W,3] world points (x, height above floor, z) of every pixel, from metric z-depth."""
+    size = depth.shape[0]
+    f = geometry.focal_length(size, cfg.fov_deg)
+    c = (jnp.arange(size, dtype=jnp.float32) + 0.5 - 0.5 * size) / f
+    cu, cv = jnp.meshgrid(c, c, indexing="xy")                      # [H,W]: u along columns
+    cam = jnp.stack([cu * depth, cv * depth, depth], -1)            # right, down, forward
+    axes = geometry.camera_axes(yaw, horizon)                       # rows: right, down, forward
+    pos = jnp.stack([xz[0], jnp.float32(cfg.camera_height), xz[1]])
+    return pos + jnp.einsum("hwk,kj->hwj", cam, axes)
+
+
+def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
+               depth: jax.Array, state: WorldState, origin_xz: jax.Array,
+               cfg: SimConfig, cell: float = 0.25) -> jax.Array:
+    """The cumulative map label after observing one more frame (bool[G,G,87])."""
+    g = map_label.shape[0]
+    pts = lift_pixels(depth, state.agent_xz, state.yaw, state.horizon, cfg)
+    idx = geometry.cell_index(pts[..., [0, 2]], g, cell, origin_xz)            # [H,W,2]
+    ok = (instance >= 0) & jnp.all((idx >= 0) & (idx < g), -1)
+    flat = (jnp.clip(idx[..., 0], 0, g - 1) * g + jnp.clip(idx[..., 1], 0, g - 1)) * cat.NUM_CLASSES
+    flat = (flat + semantic).reshape(-1)
+    seen = jnp.zeros(g * g * cat.NUM_CLASSES, bool).at[flat].max(ok.reshape(-1))
+    m = map_label | seen.reshape(g, g, cat.NUM_CLASSES)
+    others = jnp.any(m.at[..., cat.FLOOR_CLASS].set(False), -1)
+    return m.at[..., cat.FLOOR_CLASS].set(m[..., cat.FLOOR_CLASS] & ~others)
+
+
+def monitor_label(state: WorldState, instance: jax.Array, action: jax.Array,
+                  cfg: SimConfig) -> jax.Array:
+    """bool[87]: classes on which `action` (the current subgoal's interaction) succeeds now.
+
+    Each object in view is tried with its true mask; navigation actions give all False.
+    """
+    n = state.obj_active.shape[0]
+    in_view = jax.ops.segment_sum(jnp.ones(instance.size, jnp.int32), instance.reshape(-1) + 1,
+                                  num_segments=n + 1)[1:] > 0
+
+    def works(o):
+        _, ok, _ = act.apply_action(state, action, instance == o, instance, cfg)
+        return ok
+
+    ok = jax.vmap(works)(jnp.arange(n)) & in_view
+    interactive = (action >= act.PICKUP) & (action < act.STOP)
+    cls = jnp.asarray(cat.type_tables()["class_of"])[state.scene.obj_type]
+    hit = jnp.zeros(cat.NUM_CLASSES, bool).at[cls].max(ok & interactive)
+    return hit
