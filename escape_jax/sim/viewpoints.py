@@ -1,0 +1,74 @@
+"""Which agent poses see an object, by geometry alone (host-side numpy).
+
+Procedural generation uses it to reject layouts with unreachable objects, and the expert to
+rank candidate poses before confirming the best ones with a render (geometry ignores
+occlusion). Conventions are the simulator's: yaw 0 faces +z, 90 faces +x; horizon positive
+looks down; the camera sits `cfg.camera_height` above the floor; an object is near enough when
+the camera is within `cfg.visibility_distance` of its bounding box (actions.object_distance).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from escape_jax.config import SimConfig
+
+YAWS = np.array([0, 90, 180, 270])
+
+
+def horizons(cfg: SimConfig) -> np.ndarray:
+    return np.arange(cfg.horizon_min, cfg.horizon_max + 1, 15)
+
+
+def sample_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """f32[K,3]: the box centre, the centre of its top face, and four points of its top face
+    (an object counts as in view when any of them is)."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    c = (lo + hi) / 2
+    top = np.array([c[0], hi[1], c[2]])
+    q = (hi - lo) / 4
+    corners = [top + np.array([sx * q[0], 0.0, sz * q[2]]) for sx in (-1, 1) for sz in (-1, 1)]
+    return np.stack([c, top, *corners])
+
+
+def pose_views(cells_xz: np.ndarray, lo, hi, cfg: SimConfig, *, floor_y: float = 0.0,
+               points: np.ndarray | None = None, margin: float = 0.85) -> np.ndarray:
+    """bool[N, 4, H]: from cell n at yaw YAWS[k] and horizon horizons(cfg)[h], one of the
+    object's sample points projects inside the central `margin` of the image, in front of the
+    camera, and the camera is within the visibility distance of the box [lo, hi]."""
+    cells_xz = np.asarray(cells_xz, np.float64).reshape(-1, 2)
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    pts = sample_points(lo, hi) if points is None else np.asarray(points, np.float64)
+    cam = np.stack([cells_xz[:, 0], np.full(len(cells_xz), floor_y + cfg.camera_height),
+                    cells_xz[:, 1]], -1)                                       # [N,3]
+    near = np.linalg.norm(cam - np.clip(cam, lo, hi), axis=-1) <= cfg.visibility_distance
+    yaw = np.deg2rad(YAWS)[:, None]                                           # [4,1]
+    hor = np.deg2rad(horizons(cfg))[None, :]                                  # [1,H]
+    sy, cy, sh, ch = np.sin(yaw), np.cos(yaw), np.sin(hor), np.cos(hor)
+    fwd = np.stack(np.broadcast_arrays(sy * ch, -sh, cy * ch), -1)            # [4,H,3]
+    right = np.stack(np.broadcast_arrays(cy, 0 * sh, -sy), -1)
+    up = np.stack(np.broadcast_arrays(sy * sh, ch, cy * sh), -1)
+    d = pts[None, :, :] - cam[:, None, :]                                     # [N,K,3]
+    z = np.einsum("nkc,yhc->nkyh", d, fwd)
+    x = np.einsum("nkc,yhc->nkyh", d, right)
+    y = np.einsum("nkc,yhc->nkyh", d, up)
+    t = np.tan(np.deg2rad(cfg.fov_deg) / 2)
+    zs = np.maximum(z, 1e-6)
+    ok = (z > 0.05) & (np.abs(x / zs) <= margin * t) & (np.abs(y / zs) <= margin * t)
+    return ok.any(axis=1) & near[:, None, None]
+
+
+def project(point, x: float, z: float, yaw: float, horizon: float, cfg: SimConfig,
+            floor_y: float = 0.0) -> tuple[float, float, float]:
+    """(column, row, depth) in pixels of a world point seen from pose (x, z, yaw, horizon)."""
+    cam = np.array([x, floor_y + cfg.camera_height, z])
+    a, h = np.deg2rad(yaw), np.deg2rad(horizon)
+    fwd = np.array([np.sin(a) * np.cos(h), -np.sin(h), np.cos(a) * np.cos(h)])
+    right = np.array([np.cos(a), 0.0, -np.sin(a)])
+    up = np.array([np.sin(a) * np.sin(h), np.cos(h), np.cos(a) * np.sin(h)])
+    d = np.asarray(point, np.float64) - cam
+    depth = float(d @ fwd)
+    f = 0.5 * cfg.resolution / np.tan(np.deg2rad(cfg.fov_deg) / 2)
+    col = 0.5 * cfg.resolution + f * float(d @ right) / max(depth, 1e-6)
+    row = 0.5 * cfg.resolution - f * float(d @ up) / max(depth, 1e-6)
+    return col, row, depth
