@@ -1,0 +1,52 @@
+import numpy as np
+import pytest
+
+from escape_jax import categories as cat
+from escape_jax.config import SimConfig
+from escape_jax.sim import actions as A
+from escape_jax.sim.env import Env
+from escape_jax.train.dataset import TrajectoryDataset, read_record, record_trajectory, write_records
+from tests.sim.helpers import kitchen_state
+
+CFG = SimConfig.tiny(resolution=32)
+
+
+def _record():
+    env = Env(CFG)
+    st, _, o = kitchen_state(xz=(0.75, 1.5), yaw=0, horizon=30)
+    pick = (A.PICKUP, cat.CLASS_ID["Apple"])
+    steps = [(A.MOVE, -1, *pick), (A.MOVE, -1, *pick), (A.PICKUP, o["apple"], *pick),
+             (A.ROT_R, -1, A.PUT, cat.CLASS_ID["Fridge"])]
+    return env, record_trajectory(env, st, steps, {"source": "toy"}, grid=24), o
+
+
+def test_record_write_read_and_windows(tmp_path):
+    env, rec, o = _record()
+    assert rec.length == 4 and rec.success.tolist() == [True, True, True, True]
+    assert rec.monitor[2, cat.CLASS_ID["Apple"]]               # in reach before the pickup
+    write_records(tmp_path, [rec, rec])
+    back = read_record(tmp_path / "000000.npz")
+    np.testing.assert_array_equal(back.map_new, rec.map_new)
+    ds = TrajectoryDataset(tmp_path)
+    assert len(ds) == 2
+    # re-rendering a recorded state reproduces the frame that was seen then
+    st = back.state(3)
+    assert int(st.held) == o["apple"]
+    batch = next(ds.windows(length=3, batch=2, seed=0, cfg=CFG, grid=24))
+    assert batch["rgb"].shape == (2, 3, 32, 32, 3) and batch["map_label"].shape == (2, 3, 24, 24, 87)
+    assert batch["pose"].shape == (2, 3, 4)
+    # cumulative: the map label never loses a non-floor entry along a window
+    m = batch["map_label"][0].copy()
+    m[..., cat.FLOOR_CLASS] = False
+    assert (m[1] >= m[0]).all() and (m[2] >= m[1]).all()
+    again = next(ds.windows(length=3, batch=2, seed=0, cfg=CFG, grid=24))
+    np.testing.assert_array_equal(again["rgb"], batch["rgb"])
+
+
+def test_corrupt_and_missing(tmp_path):
+    with pytest.raises(FileNotFoundError, match="index.jsonl"):
+        TrajectoryDataset(tmp_path)
+    bad = tmp_path / "x.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a readable trajectory"):
+        read_record(bad)
