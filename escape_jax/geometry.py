@@ -1,0 +1,111 @@
+"""Camera geometry for the episodic memory: intrinsics, pose -> projection, pillar points.
+
+Conventions (shared with the simulator's renderer, see design.md):
+  world   x right, y up, z forward (AI2-THOR). Heights here are metres above the FLOOR, so the
+          floor's world y never enters: the camera sits `camera_height` above it.
+  pose    (x, z, yaw, horizon): yaw in degrees, 0 faces +z, 90 faces +x; horizon in degrees,
+          positive looks down.
+  camera  x right, y down, z forward (the optical axis); square pinhole with `fov_deg` across.
+  pixels  (u, v) with (0, 0) the top-left corner of the top-left pixel, u right, v down; the
+          ray of pixel (i, j) (column i, row j) passes through (i + 0.5, j + 0.5). Normalised
+          coordinates are (u / size, v / size) in [0, 1], the contract of deformable attention.
+  grid    the memory is G x G cells of `cell` metres, indexed [ix, iz] along world x and z,
+          centred on the episode's start: cell (G//2, G//2) has its centre on the start (x, z),
+          so agent positions on the 0.25 m lattice fall on cell centres.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+HI = jax.lax.Precision.HIGHEST  # projections stay exact f32 (no TF32), as BEVFormer insists
+EPS = 1e-5                      # depth floor of the perspective division (BEVFormer's eps)
+
+
+def focal_length(size: int, fov_deg: float = 60.0) -> float:
+    """Focal length in pixels of a square image `size` wide seeing `fov_deg` across."""
+    return 0.5 * size / math.tan(math.radians(fov_deg) / 2.0)
+
+
+def intrinsics(size: int, fov_deg: float = 60.0) -> jax.Array:
+    """f32[3,3] K of the square pinhole camera; principal point at the image centre."""
+    f = focal_length(size, fov_deg)
+    c = 0.5 * size
+    return jnp.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]], jnp.float32)
+
+
+def camera_axes(yaw_deg, horizon_deg) -> jax.Array:
+    """f32[3,3] rows = camera right, down, forward in world coordinates."""
+    th = jnp.deg2rad(jnp.asarray(yaw_deg, jnp.float32))
+    h = jnp.deg2rad(jnp.asarray(horizon_deg, jnp.float32))
+    st, ct, sh, ch = jnp.sin(th), jnp.cos(th), jnp.sin(h), jnp.cos(h)
+    zero = jnp.zeros_like(th)
+    right = jnp.stack([ct, zero, -st])
+    forward = jnp.stack([st * ch, -sh, ct * ch])
+    down = jnp.stack([-st * sh, -ch, -ct * sh])  # minus the camera's up vector
+    return jnp.stack([right, down, forward])
+
+
+def world_to_camera(x, z, yaw_deg, horizon_deg, camera_height: float = 1.576) -> jax.Array:
+    """f32[4,4] rigid transform from world (floor-relative heights) to the camera frame."""
+    r = camera_axes(yaw_deg, horizon_deg)
+    pos = jnp.stack([jnp.asarray(x, jnp.float32), jnp.float32(camera_height),
+                     jnp.asarray(z, jnp.float32)])
+    t = -jnp.matmul(r, pos, precision=HI)
+    top = jnp.concatenate([r, t[:, None]], axis=1)
+    return jnp.concatenate([top, jnp.array([[0.0, 0.0, 0.0, 1.0]], jnp.float32)], axis=0)
+
+
+def projection_matrix(x, z, yaw_deg, horizon_deg, size: int, fov_deg: float = 60.0,
+                      camera_height: float = 1.576) -> jax.Array:
+    """f32[3,4] P = K [R|t]: homogeneous world point -> (u*d, v*d, d) in pixels."""
+    ext = world_to_camera(x, z, yaw_deg, horizon_deg, camera_height)[:3]
+    return jnp.matmul(intrinsics(size, fov_deg), ext, precision=HI)
+
+
+def project(points: jax.Array, proj: jax.Array, size: int):
+    """Project world points f32[..., 3] with P f32[3,4].
+
+    Returns (uv f32[..., 2] normalised to [0, 1] over the image, valid bool[...]). A point is
+    valid when it is in front of the camera (depth > EPS) and strictly inside the image. Points
+    behind the camera keep the sign of the division by max(depth, EPS) (huge but finite), as in
+    BEVFormer; callers clip before indexing.
+    """
+    hom = jnp.concatenate([points, jnp.ones(points.shape[:-1] + (1,), points.dtype)], -1)
+    cam = jnp.einsum("ij,...j->...i", proj, hom, precision=HI)
+    depth = cam[..., 2]
+    uv = cam[..., :2] / jnp.maximum(depth, EPS)[..., None] / size
+    valid = (depth > EPS) & jnp.all((uv > 0.0) & (uv < 1.0), axis=-1)
+    return uv, valid
+
+
+def grid_centres(grid: int, cell: float, origin) -> jax.Array:
+    """f32[G, G, 2] world (x, z) of every cell centre, indexed [ix, iz]."""
+    offs = (jnp.arange(grid, dtype=jnp.float32) - grid // 2) * cell
+    origin = jnp.asarray(origin, jnp.float32)
+    xs = origin[0] + offs
+    zs = origin[1] + offs
+    return jnp.stack(jnp.meshgrid(xs, zs, indexing="ij"), axis=-1)
+
+
+def pillar_heights(n_ref: int, lo: float = 0.0, hi: float = 2.5) -> jax.Array:
+    """f32[n_ref] anchor heights: centres of n_ref equal bins of [lo, hi] (BEVFormer's rule)."""
+    return lo + (jnp.arange(n_ref, dtype=jnp.float32) + 0.5) / n_ref * (hi - lo)
+
+
+def pillar_points(grid: int, cell: float, origin, heights: jax.Array) -> jax.Array:
+    """f32[G, G, D, 3] world points (x, height, z) of every cell's pillar."""
+    xz = grid_centres(grid, cell, origin)
+    d = heights.shape[0]
+    xz = jnp.broadcast_to(xz[:, :, None, :], (grid, grid, d, 2))
+    y = jnp.broadcast_to(heights, (grid, grid, d))
+    return jnp.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+
+
+def cell_index(xz, grid: int, cell: float, origin) -> jax.Array:
+    """i32[..., 2]: the memory cell (ix, iz) containing world (x, z) (may lie off the grid)."""
+    rel = (jnp.asarray(xz, jnp.float32) - jnp.asarray(origin, jnp.float32)) / cell
+    return (jnp.round(rel) + grid // 2).astype(jnp.int32)

@@ -1,0 +1,117 @@
+"""ResNet-18 / ResNet-50 feature extractors (flax linen) returning stride 8, 16, 32 maps.
+
+Normalisation is GroupNorm, not BatchNorm: batch statistics would couple the frames of a
+scanned episode and the episodes of a batch, and need a mutable `batch_stats` collection
+threaded through `lax.scan` and `vmap`. GroupNorm keeps `apply` a pure function of
+(params, frame) and behaves the same in training and inference; no ImageNet BatchNorm
+statistics exist here to preserve anyway (no pretrained weights can be downloaded).
+Convolutions use explicit symmetric padding (torch's rule), so shapes are ceil(H / stride)
+and a PyTorch copy with the same weights gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+
+def groups_for(channels: int) -> int:
+    """32 groups where possible (the GroupNorm paper's default), fewer for narrow layers."""
+    return math.gcd(32, channels)
+
+
+def conv(features: int, k: int, stride: int = 1, name: str | None = None) -> nn.Conv:
+    p = k // 2
+    return nn.Conv(features, (k, k), (stride, stride), padding=((p, p), (p, p)),
+                   use_bias=False, name=name)
+
+
+def norm(channels: int, name: str | None = None) -> nn.GroupNorm:
+    return nn.GroupNorm(num_groups=groups_for(channels), epsilon=1e-5, name=name)
+
+
+class BasicBlock(nn.Module):
+    """Two 3x3 convs (ResNet-18/34)."""
+
+    features: int
+    stride: int = 1
+    expansion = 1
+
+    @nn.compact
+    def __call__(self, x):
+        out_ch = self.features
+        y = nn.relu(norm(out_ch, "norm1")(conv(out_ch, 3, self.stride, "conv1")(x)))
+        y = norm(out_ch, "norm2")(conv(out_ch, 3, 1, "conv2")(y))
+        if self.stride != 1 or x.shape[-1] != out_ch:
+            x = norm(out_ch, "down_norm")(conv(out_ch, 1, self.stride, "down")(x))
+        return nn.relu(x + y)
+
+
+class Bottleneck(nn.Module):
+    """1x1 -> 3x3 (strided) -> 1x1 x4 (ResNet-50, stride on the 3x3 as in torchvision)."""
+
+    features: int
+    stride: int = 1
+    expansion = 4
+
+    @nn.compact
+    def __call__(self, x):
+        mid, out_ch = self.features, self.features * 4
+        y = nn.relu(norm(mid, "norm1")(conv(mid, 1, 1, "conv1")(x)))
+        y = nn.relu(norm(mid, "norm2")(conv(mid, 3, self.stride, "conv2")(y)))
+        y = norm(out_ch, "norm3")(conv(out_ch, 1, 1, "conv3")(y))
+        if self.stride != 1 or x.shape[-1] != out_ch:
+            x = norm(out_ch, "down_norm")(conv(out_ch, 1, self.stride, "down")(x))
+        return nn.relu(x + y)
+
+
+ARCHS = {"resnet18": (BasicBlock, (2, 2, 2, 2)), "resnet50": (Bottleneck, (3, 4, 6, 3))}
+
+
+class ResNet(nn.Module):
+    """Returns the stage 2, 3, 4 outputs (strides 8, 16, 32) of a [H, W, 3] or [B, H, W, 3]."""
+
+    arch: str = "resnet18"
+    width: int = 64
+
+    @nn.compact
+    def __call__(self, x) -> Sequence[jax.Array]:
+        block, depths = ARCHS[self.arch]
+        x = nn.relu(norm(self.width, "stem_norm")(conv(self.width, 7, 2, "stem")(x)))
+        x = nn.max_pool(x, (3, 3), (2, 2), padding=((1, 1), (1, 1)))
+        feats = []
+        for stage, depth in enumerate(depths):
+            for i in range(depth):
+                stride = 2 if (stage > 0 and i == 0) else 1
+                x = block(self.width * 2 ** stage, stride, name=f"layer{stage + 1}_{i}")(x)
+            if stage > 0:
+                feats.append(x)
+        return feats
+
+
+class Backbone(nn.Module):
+    """ResNet + a 1x1 projection of each level to C channels with GroupNorm (BEVFormer's neck
+    reduced to its lateral convs)."""
+
+    arch: str
+    width: int
+    channels: int
+
+    @nn.compact
+    def __call__(self, x):
+        feats = ResNet(self.arch, self.width, name="resnet")(x)
+        outs = []
+        for lvl, f in enumerate(feats):
+            y = nn.Conv(self.channels, (1, 1), use_bias=True, name=f"proj{lvl}")(f)
+            outs.append(norm(self.channels, f"proj_norm{lvl}")(y))
+        return feats, outs
+
+
+def image_mean_std() -> tuple[jax.Array, jax.Array]:
+    """ImageNet channel statistics used to normalise frames in [0, 1]."""
+    return (jnp.array([0.485, 0.456, 0.406], jnp.float32),
+            jnp.array([0.229, 0.224, 0.225], jnp.float32))

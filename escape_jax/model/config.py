@@ -1,0 +1,112 @@
+"""`MappingConfig`: the episodic spatial memory's static settings, with named presets.
+
+Every field fixes a shape or a code path, so the config is hashable and travels as static data
+(it rides in `Memory` as a non-pytree field). Presets: `tiny` (tests), `cpu` (trainable on two
+CPU cores), `paper` (ESCAPE as published: ResNet-50, 300x300, 100x100x256 memory).
+The ablations of the paper's Table 2 are switches: `use_ome`, `use_mru`, `static_queries`,
+and `grid_size` 80 / 100 / 120 over the same 25 m extent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from escape_jax.config import with_overrides
+
+BACKBONES = ("resnet18", "resnet50")
+
+
+@dataclasses.dataclass(frozen=True)
+class MappingConfig:
+    # camera and input
+    image_size: int = 128          # square model input; frames of other sizes are resized
+    fov_deg: float = 60.0
+    camera_height: float = 1.576   # metres above the floor
+    # backbone
+    backbone: str = "resnet18"
+    width: int = 32                # channels of the stem; ResNet's standard is 64
+    # memory grid
+    grid_size: int = 100           # G x G cells
+    map_extent: float = 25.0       # metres covered by the grid side (cell = extent / G)
+    n_ref: int = 4                 # pillar anchor heights per cell
+    pillar_lo: float = 0.0         # pillar span, metres above the floor
+    pillar_hi: float = 2.5
+    # encoder
+    embed_dim: int = 64            # C
+    num_heads: int = 4
+    num_layers: int = 1
+    ffn_dim: int = 128
+    dropout: float = 0.1
+    ome_points: int = 2            # sampling points per pillar anchor per level (BEVFormer: 2)
+    mru_points: int = 4            # sampling points per memory slot (BEVFormer TSA: 4)
+    # heads and grounding
+    num_classes: int = 87
+    mask_dim: int = 64             # width of the 2D object features and object queries
+    # ablations
+    use_ome: bool = True
+    use_mru: bool = True
+    static_queries: bool = False   # the paper's "w/ SQ": 87 learned queries instead of memory
+
+    num_levels = 3                 # strides 8, 16, 32 (class constant, not a field)
+
+    def __post_init__(self):
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
+        if self.embed_dim % self.num_heads:
+            raise ValueError(f"embed_dim {self.embed_dim} is not divisible by num_heads "
+                             f"{self.num_heads}")
+        if self.embed_dim % 2:
+            raise ValueError(f"embed_dim must be even (row + column position tables), got "
+                             f"{self.embed_dim}")
+        if self.image_size < 32:
+            raise ValueError(f"image_size must be >= 32 (stride-32 level), got {self.image_size}")
+        for name in ("grid_size", "n_ref", "num_layers", "ome_points", "mru_points", "width"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    @property
+    def cell(self) -> float:
+        """Metres per memory cell."""
+        return self.map_extent / self.grid_size
+
+    @property
+    def num_cells(self) -> int:
+        return self.grid_size * self.grid_size
+
+    def feature_shapes(self) -> tuple[tuple[int, int], ...]:
+        """(H, W) of the stride 8, 16 and 32 levels for this input size (ceil division)."""
+        out, s = [], -(-self.image_size // 4)  # after the stride-2 stem and stride-2 pool
+        for _ in range(3):
+            s = -(-s // 2)
+            out.append((s, s))
+        return tuple(out)
+
+    @classmethod
+    def tiny(cls, **kw: Any) -> "MappingConfig":
+        """Unit tests: 32x32 input, 16x16 grid of 0.25 m, C=16, one layer."""
+        return with_overrides(cls(image_size=32, width=8, grid_size=16, map_extent=4.0,
+                                  embed_dim=16, num_heads=2, ffn_dim=32, mask_dim=16,
+                                  ome_points=1, mru_points=2), **kw)
+
+    @classmethod
+    def cpu(cls, **kw: Any) -> "MappingConfig":
+        """Trainable on two CPU cores: ResNet-18 at half width, 128 px, 100x100x64, 1 layer."""
+        return with_overrides(cls(), **kw)
+
+    @classmethod
+    def paper(cls, **kw: Any) -> "MappingConfig":
+        """ESCAPE as published: ResNet-50, 300x300 frames, 100x100x256 memory, 8 heads.
+
+        The paper does not give the number of encoder layers; 3 follows BEVFormer-small/tiny.
+        """
+        return with_overrides(cls(image_size=300, backbone="resnet50", width=64,
+                                  embed_dim=256, num_heads=8, num_layers=3, ffn_dim=512,
+                                  mask_dim=256), **kw)
+
+    @classmethod
+    def preset(cls, name: str, **kw: Any) -> "MappingConfig":
+        """A preset by name ('tiny', 'cpu', 'paper')."""
+        if name not in ("tiny", "cpu", "paper"):
+            raise ValueError(f"unknown mapping preset {name!r}; known: tiny, cpu, paper")
+        return getattr(cls, name)(**kw)

@@ -1,0 +1,47 @@
+"""Memory-Driven Target Grounding: object queries from the memory, masks from 2D features.
+
+For class c, F_c is the mean memory feature over the cells the predicted map marks as
+containing c (sigmoid > 0.5, i.e. logit > 0); a learned "absent" vector stands in when no cell
+does. An MLP turns F_c into the query Q_c, and the mask logits are the scaled dot products
+of Q_c with the 2D object features. `static_queries` replaces the memory-derived query with
+one learned vector per class (the paper's "w/ SQ").
+"""
+
+from __future__ import annotations
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+from escape_jax.model.config import MappingConfig
+
+
+def pool_memory(mem, map_logits, class_ids):
+    """Mean memory feature over cells predicted to hold each class.
+
+    mem f32[N, C]; map_logits f32[N, K_all]; class_ids i32[K] -> (f32[K, C], present bool[K]).
+    """
+    on = (map_logits[:, class_ids] > 0.0).astype(mem.dtype)         # N, K
+    count = on.sum(0)
+    feats = jnp.einsum("nk,nc->kc", on, mem) / jnp.maximum(count, 1.0)[:, None]
+    return feats, count > 0
+
+
+class Grounding(nn.Module):
+    cfg: MappingConfig
+
+    @nn.compact
+    def __call__(self, mem, map_logits, feat2d, class_ids):
+        """mem f32[N, C]; map_logits f32[N, 87]; feat2d f32[h, w, D]; class_ids i32[K]
+        -> mask logits f32[K, h, w] at the 2D features' resolution."""
+        cfg = self.cfg
+        d = cfg.mask_dim
+        if cfg.static_queries:
+            table = self.param("static_queries", nn.initializers.normal(1.0), (cfg.num_classes, d))
+            query = table[class_ids]
+        else:
+            feats, present = pool_memory(mem, map_logits, class_ids)
+            absent = self.param("absent", nn.initializers.normal(1.0), (cfg.embed_dim,))
+            feats = jnp.where(present[:, None], feats, absent[None])
+            query = nn.Dense(d, name="mlp2")(nn.relu(nn.Dense(cfg.embed_dim, name="mlp1")(feats)))
+        return jnp.einsum("kd,hwd->khw", query, feat2d) / jnp.sqrt(jnp.float32(d))

@@ -1,0 +1,50 @@
+"""Observation-to-Memory Encoding (OME): spatial cross-attention from the memory into a frame.
+
+Each memory query owns a pillar of D anchor points; each anchor is projected into the frame
+(geometry.project) and the query samples `ome_points` points per anchor per level around its
+projection (BEVFormer's MSDeformableAttention3D: flat point p belongs to anchor p mod D). One
+softmax covers all levels x points, so the paper's sum over reference points is built in.
+With one camera the visible-query selection of BEVFormer becomes a dense attention multiplied
+by the hit mask (a query with no anchor in view gets only output_proj's bias), which keeps
+shapes static.
+"""
+
+from __future__ import annotations
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+from escape_jax.model.config import MappingConfig
+from escape_jax.model.deform_attn import grid_offset_init, ms_deform_attn
+
+XAVIER = nn.initializers.xavier_uniform()
+
+
+class OME(nn.Module):
+    cfg: MappingConfig
+
+    @nn.compact
+    def __call__(self, query, levels, ref_uv, hit, deterministic: bool = True):
+        """query f32[N, C]; levels [f32[H_l, W_l, C]] x L; ref_uv f32[N, D, 2] normalised (u, v);
+        hit bool[N] -> f32[N, C] (the attended value, before the residual)."""
+        cfg = self.cfg
+        n, c = query.shape
+        m, nl, d, pz = cfg.num_heads, len(levels), cfg.n_ref, cfg.ome_points
+        p = pz * d
+        shapes = tuple(f.shape[:2] for f in levels)
+        level_embed = self.param("level_embed", nn.initializers.normal(1.0), (nl, c))
+        flat = jnp.concatenate([f.reshape(-1, c) + level_embed[i] for i, f in enumerate(levels)])
+        value = nn.Dense(c, kernel_init=XAVIER, name="value_proj")(flat).reshape(-1, m, c // m)
+        off = nn.Dense(m * nl * p * 2, kernel_init=nn.initializers.zeros,
+                       bias_init=grid_offset_init(m, nl, p), name="sampling_offsets")(query)
+        off = off.reshape(n, m, nl, pz, d, 2)
+        norm = jnp.array([[w, h] for h, w in shapes], jnp.float32)      # L, 2 as (W, H)
+        loc = ref_uv[:, None, None, None, :, :] + off / norm[None, None, :, None, None, :]
+        loc = loc.reshape(n, m, nl, p, 2)
+        attn = nn.Dense(m * nl * p, kernel_init=nn.initializers.zeros, name="attention_weights")(query)
+        attn = jax.nn.softmax(attn.reshape(n, m, nl * p), -1).reshape(n, m, nl, p)
+        out = ms_deform_attn(value[None], shapes, loc[None], attn[None])[0]
+        out = out * hit[:, None].astype(out.dtype)
+        out = nn.Dense(c, kernel_init=XAVIER, name="output_proj")(out)
+        return nn.Dropout(cfg.dropout)(out, deterministic=deterministic)
