@@ -1,0 +1,196 @@
+"""Replaying ALFRED's expert trajectories in the re-created scenes: how faithful are they?
+
+Each trajectory's low actions run through the simulator's own step (`sim.actions.apply_action`):
+navigation as recorded, and each interaction with the *true* mask of the object its objectId
+names (`frame.instance == index`), as DISCO's replay does with THOR's masks. Two figures:
+
+  * `replay_success`: the fraction of trajectories whose goal conditions all hold at the end
+    (ALFRED's success), with the first failed action and its error for every failure;
+  * `bbox_iou`: per interaction type, the mean IoU between the target's 2D box in our frame (from
+    the instance image, before the action) and the box the expert recorded in THOR.
+
+Only interaction frames are rendered (300x300); navigation only updates the pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from collections import defaultdict
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from escape_jax.alfred import sizes
+from escape_jax.alfred.episode import setup_episode_info
+from escape_jax.alfred.scenes import alfred_config, build_plan_scene, plan_model
+from escape_jax.config import SimConfig
+from escape_jax.sim import actions as act
+from escape_jax.sim.builder import SceneInfo
+from escape_jax.sim.tasks import goal_conditions, task_from_pddl, visible_objects
+
+_API_TO_ACTION = {"MoveAhead": "MoveAhead_25", "RotateLeft": "RotateLeft_90",
+                  "RotateRight": "RotateRight_90", "LookUp": "LookUp_15", "LookDown": "LookDown_15",
+                  "PickupObject": "PickupObject", "PutObject": "PutObject",
+                  "OpenObject": "OpenObject", "CloseObject": "CloseObject",
+                  "ToggleObjectOn": "ToggleObjectOn", "ToggleObjectOff": "ToggleObjectOff",
+                  "SliceObject": "SliceObject"}
+
+
+def resolve_object(info: SceneInfo, object_id: str) -> int:
+    """The scene slot an ALFRED objectId names: exact, else the same type within 3 cm (THOR
+    rounds some positions differently), else a slice of that whole (slice k -> slot k mod n)."""
+    ids = info.object_ids
+    if object_id in ids:
+        return ids.index(object_id)
+    parts = object_id.split("|")
+    if len(parts) == 5 and "Sliced" in parts[4]:
+        whole = resolve_object(info, "|".join(parts[:4]))
+        stem = ids[whole] + "|" + parts[4].rsplit("_", 1)[0] + "_"
+        slices = [i for i, s in enumerate(ids) if s.startswith(stem)]
+        if not slices:
+            raise KeyError(f"{object_id}: its whole has no slice slots in {info.name}")
+        k = int(parts[4].rsplit("_", 1)[1]) - 1
+        return slices[k % len(slices)]
+    typ, pos = sizes.id_type(object_id), sizes.id_pos(object_id)
+    best, best_d = -1, 0.03
+    for i, s in enumerate(ids):
+        if s.count("|") != object_id.count("|") or info.types[i] != typ:
+            continue
+        d = float(np.abs(sizes.id_pos(s) - pos).max())
+        if d <= best_d:
+            best, best_d = i, d
+    if best < 0:
+        raise KeyError(f"objectId {object_id!r} is not in scene {info.name}")
+    return best
+
+
+@functools.lru_cache(maxsize=4)
+def _kernels(cfg: SimConfig):
+    from escape_jax.sim.render import render_state
+
+    blank = jnp.zeros((cfg.resolution, cfg.resolution), bool)
+    none = jnp.full((cfg.resolution, cfg.resolution), -1, jnp.int32)
+
+    @jax.jit
+    def nav(state, a):
+        return act.apply_action(state, a, blank, none, cfg)
+
+    @jax.jit
+    def interact(state, a, obj, instance):
+        return act.apply_action(state, a, instance == obj, instance, cfg)
+
+    @jax.jit
+    def render(state):
+        f = render_state(state, cfg)
+        return f.instance
+
+    @jax.jit
+    def goal(state, task, instance):
+        return goal_conditions(state, task, visible_objects(state, instance, cfg))
+
+    return nav, interact, render, goal
+
+
+def instance_bbox(instance: np.ndarray, obj: int):
+    ys, xs = np.nonzero(instance == obj)
+    if len(xs) == 0:
+        return None
+    return np.array([xs.min(), ys.min(), xs.max(), ys.max()], np.float32)
+
+
+@dataclasses.dataclass
+class TrajResult:
+    task_id: str
+    floor_plan: str
+    success: bool
+    satisfied: int
+    total: int
+    first_failure: dict | None
+    ious: list   # (action, iou)
+
+
+def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult:
+    """Replay one trajectory's expert actions from its episode start."""
+    nav, interact, render, goal = _kernels(cfg)
+    state, einfo = setup_episode_info(scene, info, traj, cfg)
+    first, ious = None, []
+    for i, low in enumerate(traj["plan"]["low_actions"]):
+        api = low["api_action"]
+        name = _API_TO_ACTION.get(api["action"])
+        if name is None:
+            raise ValueError(f"{traj.get('task_id')}: unknown api action {api['action']!r}")
+        a = jnp.int32(act.ACTION_ID[name])
+        target = api.get("receptacleObjectId") if name == "PutObject" else api.get("objectId")
+        if act.ACTION_ID[name] not in act.INTERACTIVE:
+            state, ok, err = nav(state, a)
+            ok, msg = bool(ok), act.ERRORS[int(err)]
+        else:
+            try:
+                obj = resolve_object(einfo, target)
+            except KeyError as e:
+                obj, msg = -1, str(e)
+            if obj < 0:
+                ok = False
+            else:
+                instance = render(state)
+                box = instance_bbox(np.asarray(instance), obj)
+                rec = low["discrete_action"].get("args", {}).get("bbox")
+                if rec is not None and len(rec) == 4:
+                    ious.append((name, 0.0 if box is None else float(sizes.box_iou(box, rec))))
+                state, ok, err = interact(state, a, jnp.int32(obj), instance)
+                ok, msg = bool(ok), act.ERRORS[int(err)]
+        if not ok and first is None:
+            first = {"index": i, "action": name, "target": target, "error": msg}
+    task = task_from_pddl(traj["task_type"], traj["pddl_params"])
+    s, ts = goal(state, task, render(state))
+    s, ts = int(s), int(ts)
+    return TrajResult(traj.get("task_id", ""), traj["scene"]["floor_plan"], s == ts, s, ts, first, ious)
+
+
+def replay(trajs: list[dict], layouts=None, cfg: SimConfig | None = None, limit: int | None = None,
+           scene_trajs: list[dict] | None = None, split: str = "", progress: bool = False) -> dict:
+    """Replay up to `limit` trajectories; scenes are built per floor plan from `scene_trajs`
+    (default: the replayed trajectories themselves). Returns the report dict with the JSON
+    metric lines under "metrics" and every failure under "failures"."""
+    cfg = alfred_config(cfg)
+    if cfg.resolution != sizes.IMAGE:
+        raise ValueError(f"replay compares with ALFRED's 300x300 boxes: resolution must be 300, "
+                         f"got {cfg.resolution}")
+    trajs = [t for t in trajs if "plan" in t][:limit]
+    pool = defaultdict(list)
+    for t in (scene_trajs if scene_trajs is not None else trajs):
+        pool[t["scene"]["floor_plan"]].append(t)
+    results, built = [], {}
+    t0 = time.time()
+    for k, t in enumerate(sorted(trajs, key=lambda t: t["scene"]["floor_plan"])):
+        fp = t["scene"]["floor_plan"]
+        if fp not in built:
+            built.clear()
+            built[fp] = build_plan_scene(plan_model(fp, pool[fp] or [t], layouts), cfg)
+        scene, info = built[fp]
+        results.append(replay_one(scene, info, t, cfg))
+        if progress and (k + 1) % 10 == 0:
+            ok = np.mean([r.success for r in results])
+            print(f"  {k + 1}/{len(trajs)} replayed, success {ok:.3f}, {time.time() - t0:.0f}s", flush=True)
+    return report(results, split)
+
+
+def report(results: list[TrajResult], split: str) -> dict:
+    n = len(results)
+    value = float(np.mean([r.success for r in results])) if n else 0.0
+    metrics = [{"name": "replay_success", "split": split, "value": round(value, 4),
+                "unit": "fraction", "n": n}]
+    by = defaultdict(list)
+    for r in results:
+        for a, iou in r.ious:
+            by[a].append(iou)
+    for a in sorted(by):
+        metrics.append({"name": "bbox_iou", "split": split, "action": a,
+                        "value": round(float(np.mean(by[a])), 4), "unit": "IoU", "n": len(by[a])})
+    failures = [{"task_id": r.task_id, "floor_plan": r.floor_plan, "satisfied": r.satisfied,
+                 "total": r.total, "first_failure": r.first_failure}
+                for r in results if not r.success]
+    return {"metrics": metrics, "failures": failures}

@@ -1,0 +1,685 @@
+"""ALFRED floor plans as box-world scenes, rebuilt from the released metadata alone.
+
+What a floor plan gives (see docs/alfred_scenes.md for the full recipe):
+  * the navigable cells: the layout's reachable points plus every cell the experts stood on
+    (the released layouts miss about one cell in eight of those);
+  * the fixed objects (furniture, appliances, fixtures): every non-pickupable objectId named by
+    the trajectories' plans and actions, and every key of FloorPlanN-openable.json. The objectId
+    position is the asset's pivot; the box around it (size and offset) is fitted to the experts'
+    recorded 2D boxes of that instance (`sizes.fit_boxes`), regularised towards the per-type
+    table, then cut back so it does not cover a navigable cell, and grown so its surface holds
+    the objects the episodes put on or in it;
+  * the movable objects: per episode, from `scene.object_poses` (see `episode.py`); their boxes
+    are fitted per asset (objectName) the same way;
+  * walls along the boundary of the room region (navigable cells grown by one cell, plus the
+    furniture and object footprints), a floor and a ceiling;
+  * every other type of FloorPlanN-objects.json, placed where nothing else is.
+
+`build_scene` returns the floor plan's fixed part as a `Scene` plus a `SceneInfo` whose
+`extra["plan"]` (a `PlanModel`) lets `episode.episode_scene` add an episode's objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from escape_jax import categories as cat
+from escape_jax.alfred import sizes
+from escape_jax.alfred.data import load_layout, room_type
+from escape_jax.config import SimConfig, with_overrides
+from escape_jax.sim.builder import SceneBuilder, SceneInfo, add_openable
+
+CELL = 0.25
+NAV_MARGIN = 0.15        # furniture keeps this far from the centre of a navigable cell
+WALL_THICK = 0.1
+MIN_CEILING = 2.6
+# Types the episodes move (object_poses) beyond ALFRED's receptacle-content list.
+EXTRA_MOVABLE = frozenset({"PaperTowelRoll", "ScrubBrush", "TeddyBear", "Boots"})
+MOVABLE = cat.PICKUPABLE | EXTRA_MOVABLE
+# Receptacles whose contents sit below their rim (tested with an inside test, not a top test).
+BINS = frozenset({"GarbageCan", "LaundryHamper", "SinkBasin", "BathtubBasin", "Bowl", "Pot",
+                  "Pan", "Cup", "Mug", "Box"}) | cat.OPENABLE
+# Hand-set sizes for types the data never shows up close: (half extents along the wall,
+# vertical, depth), height of the bottom above the floor, whether it hangs on a wall.
+PLACED = {
+    "Window": ((0.6, 0.5, 0.03), 0.9, True), "Painting": ((0.35, 0.3, 0.02), 1.3, True),
+    "Poster": ((0.25, 0.35, 0.01), 1.3, True), "Mirror": ((0.3, 0.4, 0.02), 1.0, True),
+    "LightSwitch": ((0.04, 0.06, 0.01), 1.2, True), "Blinds": ((0.6, 0.6, 0.02), 1.0, True),
+    "Curtains": ((0.7, 1.1, 0.04), 0.3, True), "ShowerHead": ((0.05, 0.05, 0.1), 1.9, True),
+    "TowelHolder": ((0.25, 0.03, 0.05), 1.2, True), "HandTowelHolder": ((0.1, 0.03, 0.05), 1.2, True),
+    "ToiletPaperHanger": ((0.08, 0.03, 0.05), 0.7, True), "PaintingHanger": ((0.1, 0.02, 0.02), 1.5, True),
+    "Chair": ((0.22, 0.45, 0.22), 0.0, False), "HousePlant": ((0.15, 0.3, 0.15), 0.0, False),
+    "StoveKnob": ((0.02, 0.02, 0.02), 0.9, True), "Television": ((0.5, 0.3, 0.05), 0.9, True),
+    "ShowerCurtain": ((0.6, 0.9, 0.02), 0.2, False), "ShowerDoor": ((0.5, 0.9, 0.02), 0.0, False),
+    "ShowerGlass": ((0.5, 0.9, 0.02), 0.0, False), "Bathtub": ((0.8, 0.3, 0.4), 0.0, False),
+    "Lamp": ((0.15, 0.4, 0.15), 0.0, False), "Footstool": ((0.2, 0.15, 0.2), 0.0, False),
+    "LaundryHamperLid": ((0.2, 0.02, 0.2), 0.6, False), "TVStand": ((0.6, 0.25, 0.25), 0.0, False),
+}
+# Surfaces an object can rest on, checked top-down: (vertical tolerance below, above).
+_TOP_TOL = (0.07, 0.25)
+
+
+def alfred_config(cfg: SimConfig | None = None) -> SimConfig:
+    """ALFRED scenes need more slots than the generic preset: the largest kitchen episode holds
+    about 66 movable objects, 52 fixtures, slices, walls and the placed types."""
+    cfg = cfg or SimConfig.default()
+    return with_overrides(cfg, max_objects=max(cfg.max_objects, 192),
+                          max_boxes=max(cfg.max_boxes, 384), grid_size=max(cfg.grid_size, 80))
+
+
+@dataclasses.dataclass
+class Fixture:
+    """One fixed object: world box, placement region, and which face looks into the room."""
+
+    object_id: str
+    type: str
+    lo: np.ndarray
+    hi: np.ndarray
+    front: int                       # face index (0 -x, 1 +x, 4 -z, 5 +z) facing the agent
+    surf_lo: np.ndarray | None = None
+    surf_hi: np.ndarray | None = None
+    source: str = "fit"              # fit | prior | placed
+
+    def to_json(self) -> dict:
+        d = {"object_id": self.object_id, "type": self.type, "front": self.front, "source": self.source,
+             "lo": _r(self.lo), "hi": _r(self.hi)}
+        if self.surf_lo is not None:
+            d["surf_lo"], d["surf_hi"] = _r(self.surf_lo), _r(self.surf_hi)
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Fixture":
+        a = lambda k: None if k not in d else np.asarray(d[k], np.float32)  # noqa: E731
+        return cls(d["object_id"], d["type"], a("lo"), a("hi"), d["front"], a("surf_lo"),
+                   a("surf_hi"), d.get("source", "fit"))
+
+
+@dataclasses.dataclass
+class PlanModel:
+    """A floor plan's host-side description: enough to build the scene of any episode in it."""
+
+    name: str
+    floor_y: float
+    nav: set                         # reachable cells (gx, gz), grid units of 0.25 m
+    fixtures: list[Fixture]
+    walls: list[tuple[np.ndarray, np.ndarray]]
+    ceiling_y: float
+    extent: tuple[np.ndarray, np.ndarray]   # (lo, hi) of the room region in x, z
+    assets: dict                     # objectName -> (half, off) fitted in the object's frame
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "floor_y": self.floor_y, "ceiling_y": self.ceiling_y,
+                "nav": sorted([list(c) for c in self.nav]),
+                "fixtures": [f.to_json() for f in self.fixtures],
+                "walls": [[_r(a), _r(b)] for a, b in self.walls],
+                "extent": [_r(self.extent[0]), _r(self.extent[1])],
+                "assets": {k: [_r(h), _r(o)] for k, (h, o) in sorted(self.assets.items())}}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "PlanModel":
+        f32 = lambda v: np.asarray(v, np.float32)  # noqa: E731
+        return cls(d["name"], float(d["floor_y"]), {tuple(c) for c in d["nav"]},
+                   [Fixture.from_json(f) for f in d["fixtures"]],
+                   [(f32(a), f32(b)) for a, b in d["walls"]], float(d["ceiling_y"]),
+                   (f32(d["extent"][0]), f32(d["extent"][1])),
+                   {k: (f32(h), f32(o)) for k, (h, o) in d["assets"].items()})
+
+
+def _r(v) -> list:
+    return [round(float(x), 4) for x in np.asarray(v).ravel()]
+
+
+# -- gathering objectIds ---------------------------------------------------------------------
+def _coord_id(entry) -> str | None:
+    """The objectId of a planner `coordinate*ObjectId` entry [Type, [x,x,z,z,y,y] * 4]."""
+    if not entry or len(entry) != 2 or len(entry[1]) != 6:
+        return None
+    typ, c = entry
+    p = np.array([c[0], c[4], c[2]], np.float64) / 4.0
+    key = sizes.pose_key(typ, p)
+    if typ in ("SinkBasin", "BathtubBasin"):
+        key = sizes.pose_key(typ.replace("Basin", ""), p) + "|" + typ
+    return key
+
+
+def fixed_object_ids(trajs: list[dict], openable: dict) -> dict[str, str]:
+    """objectId -> type of every fixed object the trajectories or openable.json name."""
+    found: dict[str, str] = {}
+    coords: list[str] = []
+
+    def add(oid):
+        if not oid or not isinstance(oid, str) or "|" not in oid:
+            return
+        typ = sizes.id_type(oid)
+        if typ in MOVABLE or typ in cat.SLICED_TYPES or typ not in cat.TYPE_ID:
+            return
+        found.setdefault(oid, typ)
+
+    for oid in openable:
+        add(oid)
+    for t in trajs:
+        for h in t.get("plan", {}).get("high_pddl", []):
+            pa = h.get("planner_action", {})
+            add(pa.get("objectId"))
+            add(pa.get("receptacleObjectId"))
+            cid = _coord_id(pa.get("coordinateReceptacleObjectId"))
+            if cid:
+                coords.append(cid)
+        for low in t.get("plan", {}).get("low_actions", []):
+            a = low["api_action"]
+            add(a.get("objectId"))
+            add(a.get("receptacleObjectId"))
+    for cid in coords:                       # only where no known id of that type is near
+        typ = sizes.id_type(cid)
+        if typ in MOVABLE or typ not in cat.TYPE_ID:
+            continue
+        p = sizes.id_pos(cid)
+        if not any(t == typ and np.abs(sizes.id_pos(o) - p).max() < 0.03 for o, t in found.items()):
+            found[cid] = typ
+    return dict(sorted(found.items()))
+
+
+def nav_cells(layout: list, trajs: list[dict]) -> set[tuple[int, int]]:
+    cells = {(int(round(x / CELL)), int(round(z / CELL))) for x, z in layout}
+    for t in trajs:
+        if "plan" not in t:
+            ia = t["scene"]["init_action"]
+            cells.add((int(round(ia["x"] / CELL)), int(round(ia["z"] / CELL))))
+            continue
+        for x, z, _, _ in sizes.expert_poses(t):
+            cells.add((int(round(x / CELL)), int(round(z / CELL))))
+    return cells
+
+
+# -- geometry helpers ------------------------------------------------------------------------
+_FACE_OF_YAW = {0: 4, 90: 0, 180: 5, 270: 1}     # agent looking along yaw sees this face
+
+
+def front_to_world(half_front: np.ndarray, face: int) -> np.ndarray:
+    """(along, vertical, depth) half extents -> world (x, y, z) for a front on `face`."""
+    a, v, d = half_front
+    return np.array([a, v, d] if face in (4, 5) else [d, v, a], np.float32)
+
+
+def _facing(oid: str, openable: dict, samples: list[dict], nav: set) -> int:
+    if oid in openable:
+        return _FACE_OF_YAW[int(round(openable[oid][2])) % 360]
+    yaws = [s["yaw"] for s in samples if s["target"] == oid]
+    if yaws:
+        return _FACE_OF_YAW[Counter(yaws).most_common(1)[0][0] % 360]
+    p = sizes.id_pos(oid)
+    cells = np.array(sorted(nav), np.float32) * CELL
+    d = cells - p[[0, 2]]
+    c = d[np.argmin(np.linalg.norm(d, axis=1))]
+    if abs(c[0]) > abs(c[1]):
+        return 1 if c[0] > 0 else 0
+    return 5 if c[1] > 0 else 4
+
+
+def clear_of_nav(lo: np.ndarray, hi: np.ndarray, nav: set, floor_y: float,
+                 margin: float = NAV_MARGIN):
+    """Shrink a box standing on the floor (below head height) until no navigable cell centre
+    lies within `margin` of its footprint, cutting the side that loses the least."""
+    lo, hi = lo.copy(), hi.copy()
+    if lo[1] > floor_y + 1.7:
+        return lo, hi
+    cells = np.array(sorted(nav), np.float32) * CELL
+    for _ in range(64):
+        inside = ((cells[:, 0] > lo[0] - margin) & (cells[:, 0] < hi[0] + margin)
+                  & (cells[:, 1] > lo[2] - margin) & (cells[:, 1] < hi[2] + margin))
+        if not inside.any():
+            break
+        x, z = cells[np.argmax(inside)]
+        options = [(hi[0] - (x - margin), 0, "hi", x - margin), ((x + margin) - lo[0], 0, "lo", x + margin),
+                   (hi[2] - (z - margin), 2, "hi", z - margin), ((z + margin) - lo[2], 2, "lo", z + margin)]
+        best = None
+        for cut, ax, side, val in sorted(options, key=lambda o: o[0]):
+            nlo, nhi = lo.copy(), hi.copy()
+            (nhi if side == "hi" else nlo)[ax] = val
+            if nhi[ax] - nlo[ax] < 0.04:
+                continue
+            best = (nlo, nhi)
+            break
+        if best is None:       # nothing sensible left: a sliver away from the cell
+            break
+        lo, hi = best
+    return lo, hi
+
+
+def _cells_of_box(lo, hi) -> list[tuple[int, int]]:
+    gx0, gx1 = int(np.floor(lo[0] / CELL + 0.5)), int(np.floor(hi[0] / CELL + 0.5))
+    gz0, gz1 = int(np.floor(lo[2] / CELL + 0.5)), int(np.floor(hi[2] / CELL + 0.5))
+    return [(gx, gz) for gx in range(gx0, gx1 + 1) for gz in range(gz0, gz1 + 1)]
+
+
+def _sight_cells(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
+    """Cells crossed by the segment a -> b (x, z): the expert saw b from a, so no wall between."""
+    n = int(np.ceil(np.linalg.norm(b - a) / (CELL / 4))) + 1
+    pts = a[None] + (b - a)[None] * np.linspace(0, 1, n)[:, None]
+    return [(int(round(x / CELL)), int(round(z / CELL))) for x, z in pts]
+
+
+def _region(nav: set, boxes: list, extra: set) -> set:
+    """Cells of the room: navigable cells, furniture and object footprints and the experts'
+    lines of sight, closed (holes and notches of one cell filled), then grown by one cell."""
+    occ = set(nav) | set(extra)
+    for lo, hi in boxes:
+        occ.update(_cells_of_box(lo, hi))
+    g = np.array(sorted(occ))
+    off = g.min(0) - 3
+    size = g.max(0) - off + 4
+    grid = np.zeros(size, bool)
+    grid[g[:, 0] - off[0], g[:, 1] - off[1]] = True
+
+    def dilate(m):
+        out = m.copy()
+        out[1:] |= m[:-1]
+        out[:-1] |= m[1:]
+        out[:, 1:] |= m[:, :-1]
+        out[:, :-1] |= m[:, 1:]
+        return out
+
+    def erode(m):
+        return ~dilate(~m)
+
+    closed = erode(dilate(grid)) | grid
+    grown = dilate(closed)
+    xs, zs = np.nonzero(grown)
+    return {(int(x + off[0]), int(z + off[1])) for x, z in zip(xs, zs)}
+
+
+def _walls(region: set, floor_y: float, ceiling_y: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Thin boxes along the region's boundary edges, merged into straight runs."""
+    edges = defaultdict(list)   # (axis, side, line) -> list of cell indices along the line
+    for gx, gz in region:
+        if (gx - 1, gz) not in region:
+            edges[("x", -1, gx)].append(gz)
+        if (gx + 1, gz) not in region:
+            edges[("x", 1, gx)].append(gz)
+        if (gx, gz - 1) not in region:
+            edges[("z", -1, gz)].append(gx)
+        if (gx, gz + 1) not in region:
+            edges[("z", 1, gz)].append(gx)
+    out = []
+    h = CELL / 2
+    for (axis, side, line), idx in sorted(edges.items()):
+        idx = sorted(idx)
+        runs, start = [], idx[0]
+        for a, b in zip(idx, idx[1:] + [None]):
+            if b != a + 1:
+                runs.append((start, a))
+                start = b
+        for a, b in runs:
+            edge = line * CELL + side * h
+            lo_t, hi_t = (edge, edge + WALL_THICK) if side > 0 else (edge - WALL_THICK, edge)
+            lo_s, hi_s = a * CELL - h - WALL_THICK, b * CELL + h + WALL_THICK
+            if axis == "x":
+                out.append((np.array([lo_t, floor_y, lo_s], np.float32),
+                            np.array([hi_t, ceiling_y, hi_s], np.float32)))
+            else:
+                out.append((np.array([lo_s, floor_y, lo_t], np.float32),
+                            np.array([hi_s, ceiling_y, hi_t], np.float32)))
+    return out
+
+
+def object_box(pos, half, off, rot) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB of an object anchored (ALFRED position) at `pos`, local box (half, off)."""
+    r = np.radians(rot)
+    c, s = np.cos(r), np.sin(r)
+    centre = np.asarray(pos, np.float32) + np.array([c * off[0] + s * off[2], off[1],
+                                                     -s * off[0] + c * off[2]], np.float32)
+    h = np.array([abs(c) * half[0] + abs(s) * half[2], half[1], abs(s) * half[0] + abs(c) * half[2]],
+                 np.float32)
+    return centre - h, centre + h
+
+
+def asset_box(plan_assets: dict, name: str, pos, rot) -> tuple[np.ndarray, np.ndarray]:
+    typ = name.rsplit("_", 1)[0]
+    half, off = plan_assets.get(name) or sizes.type_prior(typ)
+    return object_box(np.array([pos["x"], pos["y"], pos["z"]], np.float32), half, off, rot)
+
+
+# -- surfaces ---------------------------------------------------------------------------------
+def _support(fx: list[Fixture], lo: np.ndarray, hi: np.ndarray, tol_xz: float = 0.05):
+    """Index of the fixture an object box [lo, hi] rests on or in, or -1 (closest surface below)."""
+    c = (lo + hi) / 2
+    best, best_gap = -1, None
+    for i, f in enumerate(fx):
+        if f.surf_lo is None:
+            continue
+        if not (f.surf_lo[0] - tol_xz <= c[0] <= f.surf_hi[0] + tol_xz
+                and f.surf_lo[2] - tol_xz <= c[2] <= f.surf_hi[2] + tol_xz):
+            continue
+        gap = lo[1] - f.surf_lo[1]
+        top = f.hi[1] if f.type in BINS else f.surf_lo[1] + _TOP_TOL[1]
+        if -_TOP_TOL[0] <= gap and lo[1] <= top + 0.02:
+            if best_gap is None or gap < best_gap:
+                best, best_gap = i, gap
+    return best
+
+
+def _set_surface(f: Fixture) -> None:
+    if f.type not in cat.RECEPTACLES:
+        return
+    if f.type in cat.OPENABLE or f.type in ("GarbageCan", "LaundryHamper"):
+        w = 0.02
+        f.surf_lo = np.array([f.lo[0] + w, f.lo[1] + w, f.lo[2] + w], np.float32)
+        f.surf_hi = np.array([f.hi[0] - w, f.lo[1] + w, f.hi[2] - w], np.float32)
+    else:
+        f.surf_lo = np.array([f.lo[0], f.hi[1], f.lo[2]], np.float32)
+        f.surf_hi = np.array([f.hi[0], f.hi[1], f.hi[2]], np.float32)
+
+
+def _grow_to_hold(f: Fixture, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Make fixture `f` hold an object box: grow its footprint (and, for a top surface, move the
+    top to the object's bottom; for a container, lower the floor) so the object rests in it."""
+    c = (lo + hi) / 2
+    pad = 0.03
+    f.lo[[0, 2]] = np.minimum(f.lo[[0, 2]], c[[0, 2]] - pad)
+    f.hi[[0, 2]] = np.maximum(f.hi[[0, 2]], c[[0, 2]] + pad)
+    if f.type in cat.OPENABLE or f.type in ("GarbageCan", "LaundryHamper"):
+        f.lo[1] = min(f.lo[1], lo[1] - 0.02)
+        f.hi[1] = max(f.hi[1], hi[1] + 0.01)
+    else:
+        f.hi[1] = lo[1]
+        f.lo[1] = min(f.lo[1], lo[1] - 0.04)
+    _set_surface(f)
+
+
+# -- the converter ------------------------------------------------------------------------------
+def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = None,
+               fit_steps: int = 300) -> PlanModel:
+    """The host-side model of one floor plan from its layout files and trajectories."""
+    trajs = [t for t in trajs if t["scene"]["floor_plan"] == floor_plan]
+    try:
+        lay = load_layout(floor_plan, layouts)
+    except FileNotFoundError as e:
+        raise FileNotFoundError(f"{floor_plan}: layout files are missing ({e}); ALFRED's layouts "
+                                "for this floor plan are needed to build its scene") from None
+    if not trajs:
+        raise ValueError(f"{floor_plan}: no trajectory in this floor plan; its object positions "
+                         "come from the trajectories")
+    floor_y = float(np.median([sizes.floor_height(t) for t in trajs]))
+    nav = nav_cells(lay["layout"], trajs)
+    openable = lay["openable"]
+    ids = fixed_object_ids(trajs, openable)
+
+    # fit boxes: fixtures per objectId (world frame), movables per asset (own frame)
+    samples = sizes.instance_samples([t for t in trajs if "plan" in t])
+    faces = {oid: _facing(oid, openable, samples, nav) for oid in ids}
+    prior = {}
+    for oid, typ in ids.items():
+        h, o = sizes.type_prior(typ)
+        prior[oid] = (front_to_world(h, faces[oid]), o)
+    for s in samples:
+        if s["key"] not in prior and not sizes.is_fixed(s["type"]):
+            prior[s["key"]] = sizes.type_prior(s["type"])
+    samples = [s for s in samples if s["key"] in prior]
+    weight = {k: 1.0 if k in ids else 5.0 for k in prior}
+    fits = sizes.fit_boxes(samples, sorted(prior), prior, steps=fit_steps, prior_weight=weight)
+    fitted = {s["key"] for s in samples}
+    assets = {}
+    for k, (half, off) in fits.items():      # an asset fit far from its type is not trusted
+        if k in ids:
+            continue
+        ph, po = prior[k]
+        ratio = half / np.maximum(ph, 1e-3)
+        if np.all((ratio > 0.4) & (ratio < 2.5)) and np.all(np.abs(off - po) < 0.05 + 0.5 * ph.max()):
+            assets[k] = (half, off)
+
+    fixtures: list[Fixture] = []
+    for oid, typ in ids.items():
+        half, off = fits.get(oid, prior[oid])
+        p = sizes.id_pos(oid)
+        lo, hi = p + off - half, p + off + half
+        lo[1] = max(lo[1], floor_y)
+        hi[1] = max(hi[1], lo[1] + 0.02)
+        f = Fixture(oid, typ, lo, hi, faces[oid], source="fit" if oid in fitted else "prior")
+        f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
+        _set_surface(f)
+        fixtures.append(f)
+
+    # every object pose of every episode: held by the fixture the expert took it from, else
+    # by a fixture whose surface holds it, else by the nearest compatible one close by
+    boxes_seen = []
+    for t in trajs:
+        took = _took_from(t, ids)
+        for p in t["scene"]["object_poses"]:
+            lo, hi = asset_box(assets, p["objectName"], p["position"], p["rotation"]["y"])
+            boxes_seen.append((lo, hi))
+            key = sizes.pose_key(p["objectName"].rsplit("_", 1)[0], p["position"])
+            src = took.get(key)
+            idx = {f.object_id: i for i, f in enumerate(fixtures)}
+            if src in idx and fixtures[idx[src]].surf_lo is not None:
+                if _support([fixtures[idx[src]]], lo, hi) < 0:
+                    _grow_to_hold(fixtures[idx[src]], lo, hi)
+    for lo, hi in boxes_seen:
+        if _support(fixtures, lo, hi) >= 0 or lo[1] < floor_y + 0.05:
+            continue
+        j = _nearest_holder(fixtures, lo, hi)
+        if j >= 0:
+            _grow_to_hold(fixtures[j], lo, hi)
+    bottoms = defaultdict(list)                # a top surface is no higher than what rests on it
+    for lo, hi in boxes_seen:
+        j = _support(fixtures, lo, hi)
+        if j >= 0:
+            bottoms[j].append(lo[1])
+    for j, bs in bottoms.items():
+        f = fixtures[j]
+        if f.type not in BINS and min(bs) < f.hi[1]:
+            f.hi[1] = max(min(bs), f.lo[1] + 0.02)
+            _set_surface(f)
+    for f in fixtures:                         # growing may have crept onto the floor cells
+        f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
+        if f.surf_lo is not None:              # the surface keeps what it has to hold
+            s_lo, s_hi = f.surf_lo, f.surf_hi
+            _set_surface(f)
+            f.surf_lo[[0, 2]] = np.minimum(s_lo[[0, 2]], f.surf_lo[[0, 2]])
+            f.surf_hi[[0, 2]] = np.maximum(s_hi[[0, 2]], f.surf_hi[[0, 2]])
+
+    ceiling_y = max(floor_y + MIN_CEILING, max([f.hi[1] for f in fixtures], default=0.0) + 0.1)
+    extra = set()
+    for lo, hi in boxes_seen:
+        extra.update(_cells_of_box(lo, hi))
+    for t in trajs:
+        for s in sizes.interactions(t) if "plan" in t else []:
+            if s["fresh"]:
+                extra.update(_sight_cells(s["cam"][[0, 2]], s["pos"][[0, 2]]))
+    region = _region(nav, [(f.lo, f.hi) for f in fixtures], extra)
+    _place_missing(fixtures, lay["objects"], trajs, region, nav, floor_y, floor_plan)
+    region = _region(nav, [(f.lo, f.hi) for f in fixtures], extra)
+    walls = _walls(region, floor_y, ceiling_y)
+    cells = np.array(sorted(region), np.float32) * CELL
+    extent = (cells.min(0) - CELL, cells.max(0) + CELL)
+    return PlanModel(floor_plan, floor_y, nav, fixtures, walls, float(ceiling_y), extent, assets)
+
+
+def _took_from(traj: dict, ids: dict) -> dict[str, str]:
+    """objectId of a picked object -> the fixture the expert's plan says it was taken from."""
+    out = {}
+    for h in traj.get("plan", {}).get("high_pddl", []):
+        pa = h.get("planner_action", {})
+        if pa.get("action") != "PickupObject":
+            continue
+        cid = _coord_id(pa.get("coordinateReceptacleObjectId"))
+        if not cid:
+            continue
+        typ, p = sizes.id_type(cid), sizes.id_pos(cid)
+        best = [o for o, t in ids.items() if t == typ and np.abs(sizes.id_pos(o) - p).max() < 0.03]
+        if best:
+            out.setdefault(pa.get("objectId"), best[0])
+    return out
+
+
+def _nearest_holder(fx: list[Fixture], lo, hi, reach: float = 0.6) -> int:
+    c = (lo + hi) / 2
+    best, best_d = -1, reach
+    for i, f in enumerate(fx):
+        if f.surf_lo is None or f.type in ("SinkBasin", "BathtubBasin", "StoveBurner", "Toaster",
+                                           "CoffeeMachine"):
+            continue
+        dx = max(f.lo[0] - c[0], 0, c[0] - f.hi[0])
+        dz = max(f.lo[2] - c[2], 0, c[2] - f.hi[2])
+        if f.type in BINS:
+            dy = max(f.lo[1] - lo[1], 0, lo[1] - f.hi[1])
+        else:
+            dy = abs(lo[1] - f.hi[1])
+        if dy > 0.06:
+            continue
+        d = float(np.hypot(dx, dz))
+        if d < best_d:
+            best, best_d = i, d
+    return best
+
+
+def _place_missing(fixtures, types, trajs, region, nav, floor_y, name) -> None:
+    """One fixture for each type of objects.json the data never locates."""
+    have = {f.type for f in fixtures}
+    moved = {p["objectName"].rsplit("_", 1)[0] for t in trajs for p in t["scene"]["object_poses"]}
+    rng = np.random.default_rng(_seed(name))
+    occupied = set(nav)
+    for f in fixtures:
+        occupied.update(_cells_of_box(f.lo, f.hi))
+    free = sorted(c for c in region if c not in occupied)
+    edge = [c for c in sorted(region) if any((c[0] + dx, c[1] + dz) not in region
+                                             for dx, dz in ((1, 0), (-1, 0), (0, 1), (0, -1)))]
+    for typ in types:
+        if typ in have or typ in moved or typ not in cat.TYPE_ID or typ in MOVABLE:
+            continue
+        if typ in ("Sink", "Bathtub") and any(f.type == typ + "Basin" for f in fixtures):
+            basin = next(f for f in fixtures if f.type == typ + "Basin")
+            lo, hi = basin.lo.copy(), basin.hi.copy()
+            axis = 2 if basin.front in (4, 5) else 0
+            back = 1 if basin.front in (4, 0) else -1         # away from the agent
+            if back > 0:
+                lo[axis] = hi[axis]
+                hi[axis] = hi[axis] + 0.12
+            else:
+                hi[axis] = lo[axis]
+                lo[axis] = lo[axis] - 0.12
+            hi[1] = max(basin.hi[1] + 0.05, sizes.id_pos(basin.object_id)[1])
+            f = Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, basin.front, source="placed")
+            fixtures.append(f)
+            continue
+        half, bottom, on_wall = PLACED.get(typ, (tuple(sizes.type_prior(typ)[0]), 0.0, False))
+        pool = edge if on_wall or not free else free
+        if not pool:
+            continue
+        gx, gz = pool[int(rng.integers(len(pool)))]
+        c = np.array([gx * CELL, 0.0, gz * CELL], np.float32)
+        out = [(dx, dz) for dx, dz in ((1, 0), (-1, 0), (0, 1), (0, -1)) if (gx + dx, gz + dz) not in region]
+        face = 4
+        if out:
+            dx, dz = out[0]
+            face = {(1, 0): 0, (-1, 0): 1, (0, 1): 4, (0, -1): 5}[(dx, dz)]
+            if on_wall:
+                c[0] += dx * (CELL / 2 - half[2])
+                c[2] += dz * (CELL / 2 - half[2])
+        h = front_to_world(np.asarray(half, np.float32), face)
+        h[[0, 2]] = np.minimum(h[[0, 2]], [0.6, 0.6]) if not on_wall else h[[0, 2]]
+        lo = np.array([c[0] - h[0], floor_y + bottom, c[2] - h[2]], np.float32)
+        hi = np.array([c[0] + h[0], floor_y + bottom + 2 * h[1], c[2] + h[2]], np.float32)
+        lo, hi = clear_of_nav(lo, hi, nav, floor_y)
+        f = Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, face, source="placed")
+        _set_surface(f)
+        fixtures.append(f)
+
+
+def _seed(name: str) -> int:
+    import zlib
+    return zlib.crc32(name.encode())
+
+
+# -- building ----------------------------------------------------------------------------------
+def add_plan(sb: SceneBuilder, plan: PlanModel) -> dict[str, int]:
+    """Add the floor plan's shell and fixtures to a builder; returns objectId -> index."""
+    lo, hi = plan.extent
+    fy, cy = plan.floor_y, plan.ceiling_y
+    sb.floor_y = fy
+    sb.nav = set(plan.nav)
+    sb.add_block("Floor", [lo[0], fy - 0.05, lo[1]], [hi[0], fy, hi[1]], object_id="Floor")
+    sb.add_block("Ceiling", [lo[0], cy, lo[1]], [hi[0], cy + 0.05, hi[1]], object_id="Ceiling")
+    if plan.walls:
+        wlo = np.min([w[0] for w in plan.walls], 0)
+        whi = np.max([w[1] for w in plan.walls], 0)
+        wall = sb.add_object("Wall", wlo, whi, object_id="Wall")
+        for a, b in plan.walls:
+            sb.add_box(wall, a, b)
+    index = {}
+    for f in plan.fixtures:
+        if f.type in cat.OPENABLE:
+            i = add_openable(sb, f.type, f.lo, f.hi, f.front, object_id=f.object_id)
+            if f.surf_lo is not None:
+                sb.objs[i].surf_lo, sb.objs[i].surf_hi = f.surf_lo.copy(), f.surf_hi.copy()
+        else:
+            surface = None if f.surf_lo is None else (f.surf_lo, f.surf_hi)
+            i = sb.add_block(f.type, f.lo, f.hi, object_id=f.object_id, surface=surface)
+        index[f.object_id] = i
+    basins = [(i, f) for f in plan.fixtures for i in [index[f.object_id]]
+              if f.type in ("SinkBasin", "BathtubBasin")]
+    for f in plan.fixtures:
+        if f.type == "Faucet" and basins:
+            p = (f.lo + f.hi) / 2
+            j = min(basins, key=lambda b: float(np.linalg.norm(((b[1].lo + b[1].hi) / 2 - p)[[0, 2]])))[0]
+            sb.link_basin(index[f.object_id], j)
+    return index
+
+
+def build_plan_scene(plan: PlanModel, cfg: SimConfig):
+    sb = SceneBuilder(plan.name, seed=0, room_type=room_type(plan.name))
+    add_plan(sb, plan)
+    scene, info = _build(sb, cfg)
+    info.extra["plan"] = plan
+    return scene, info
+
+
+def _build(sb: SceneBuilder, cfg: SimConfig):
+    try:
+        return sb.build(cfg)
+    except ValueError as e:
+        raise ValueError(f"{e}; ALFRED scenes need larger capacities: use "
+                         f"escape_jax.alfred.scenes.alfred_config(cfg)") from None
+
+
+def build_scene(floor_plan: str, trajs: list[dict], layouts: str | Path | None = None,
+                cfg: SimConfig | None = None):
+    """(Scene, SceneInfo) of a floor plan's fixed part; `info.extra["plan"]` is its `PlanModel`
+    (episode objects are added by `escape_jax.alfred.episode.episode_scene`)."""
+    cfg = cfg or alfred_config()
+    return build_plan_scene(plan_model(floor_plan, trajs, layouts), cfg)
+
+
+def build_all(data=None, layouts=None, out: str | Path | None = None, split: str = "train",
+              limit: int | None = None) -> dict:
+    """Build every floor plan of a split and write each `PlanModel` as JSON under `out`
+    (`<FloorPlanN>.json`, plus `summary.json`). Returns the summary."""
+    from escape_jax.alfred.data import load_trajectories
+
+    trajs = load_trajectories(split, data)
+    by = defaultdict(list)
+    for t in trajs:
+        by[t["scene"]["floor_plan"]].append(t)
+    plans = sorted(by, key=lambda n: int(n.replace("FloorPlan", "")))[:limit]
+    out = Path(out) if out else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    summary = {}
+    for name in plans:
+        plan = plan_model(name, by[name], layouts)
+        summary[name] = {"fixtures": len(plan.fixtures), "walls": len(plan.walls),
+                         "nav": len(plan.nav), "trajectories": len(by[name]),
+                         "fitted": sum(f.source == "fit" for f in plan.fixtures)}
+        if out:
+            (out / f"{name}.json").write_text(json.dumps(plan.to_json()))
+    if out:
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def load_plan(path: str | Path) -> PlanModel:
+    return PlanModel.from_json(json.loads(Path(path).read_text()))
