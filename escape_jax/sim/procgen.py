@@ -20,7 +20,7 @@ from escape_jax import categories as cat
 from escape_jax.config import SimConfig
 from escape_jax.sim import rooms
 from escape_jax.sim.builder import SceneBuilder, SceneInfo, add_openable
-from escape_jax.sim.state import Scene, WorldState, initial_state
+from escape_jax.sim.state import OPEN_ONLY, Scene, WorldState, initial_state
 from escape_jax.sim.viewpoints import pose_views
 
 CELL = 0.25
@@ -108,19 +108,36 @@ def _attempt(room_type, spec, seed, attempt, rng, cfg, require, require_furnitur
     if len(cells) < 12:
         raise _Retry
     xz = np.array(cells, np.float64) * CELL
-    # every interactable piece of furniture must be seen from somewhere
+    occ = _Occluders(sb)
+    # every interactable piece of furniture must be seen from somewhere, unoccluded
     for i, o in enumerate(sb.objs):
         t = cat.TYPE_ID[o.type_name]
         if _TB["receptacle"][t] or _TB["openable"][t] or _TB["toggleable"][t]:
             lo, hi = o.pos0 - o.half * [1, 0, 1], o.pos0 + o.half * [1, 2, 1]
-            if not pose_views(xz, lo, hi, cfg).any():
+            if not pose_views(xz, lo, hi, cfg, occluders=occ.without(i)).any():
                 raise _Retry
-    parents, required_idx = _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid)
+    parents, required_idx = _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid,
+                                         occ)
     sb.nav = set(cells)
     scene, info = sb.build(cfg)
     info.extra.update(parent=parents + [-1] * (cfg.max_objects - len(parents)), room_size=(w, d),
                       attempt=attempt, seed=int(seed), required=required_idx)
     return scene, info
+
+
+class _Occluders:
+    """The furniture's closed-state boxes, for line-of-sight tests (shell boxes left out)."""
+
+    def __init__(self, sb):
+        keep = [b for b in sb.boxes if b[3] != OPEN_ONLY
+                and sb.objs[b[2]].type_name not in ("Floor", "Ceiling")]
+        self.lo = np.array([b[0] for b in keep], np.float64).reshape(-1, 3)
+        self.hi = np.array([b[1] for b in keep], np.float64).reshape(-1, 3)
+        self.owner = np.array([b[2] for b in keep], np.int64)
+
+    def without(self, *objs):
+        m = ~np.isin(self.owner, objs)
+        return self.lo[m], self.hi[m]
 
 
 def _shell(sb, w, d, rng, spec, vols, blocking):
@@ -280,7 +297,7 @@ def _cost(type_name, cfg):
     return n, n + (1 if type_name == "Box" else 0)
 
 
-def _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid):
+def _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid, occ):
     """Put the required then optional small objects on reachable compatible receptacles."""
     pool = rooms.SMALL_POOL[room_type]
     n_opt = int(rng.integers(spec.n_small[0], spec.n_small[1] + 1))
@@ -298,7 +315,7 @@ def _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid):
                 raise _Retry
             continue
         spot = _find_spot(sb, t, made, rng, occupied, xz, cfg,
-                          avoid.get(t, ()) if req else (), req)
+                          avoid.get(t, ()) if req else (), req, occ)
         if spot is None:
             if req:
                 raise _Retry
@@ -323,7 +340,7 @@ def _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid):
     return parents, required_idx
 
 
-def _find_spot(sb, t, made, rng, occupied, xz, cfg, avoid, required):
+def _find_spot(sb, t, made, rng, occupied, xz, cfg, avoid, required, occ):
     sx, sy, sz = rooms.SIZES[t]
     tid = cat.TYPE_ID[t]
     cands = [r for r in made if _TB["can_contain"][cat.TYPE_ID[sb.objs[r.idx].type_name], tid]
@@ -357,7 +374,7 @@ def _find_spot(sb, t, made, rng, occupied, xz, cfg, avoid, required):
             y = float(lo[1]) + 0.002
             blo = np.array([x, y, z], np.float32)
             bhi = np.array([x + wx, y + sy, z + wz], np.float32)
-            if not pose_views(xz, blo, bhi, cfg).any():
+            if not pose_views(xz, blo, bhi, cfg, occluders=occ.without(r.idx)).any():
                 continue
             occupied.setdefault(r.idx, []).append(rect)
             return blo, bhi, r.idx

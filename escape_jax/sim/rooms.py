@@ -468,3 +468,9 @@ def provided_types(room_type: str) -> frozenset:
 
 def modules_providing(room_type: str, type_name: str) -> list[str]:
     return [name for name, _, _ in ROOMS[room_type].modules if type_name in MODULES[name].provides]
+
+
+def always_present(room_type: str) -> frozenset:
+    """Furniture types every room of this type has (from modules with a minimum count)."""
+    return frozenset(t for name, mn, _ in ROOMS[room_type].modules if mn > 0
+                     for t in MODULES[name].provides)

@@ -135,6 +135,8 @@ def sample_task(room_type: str, rng: np.random.Generator, task_type: str | None 
         target = lambda o: o + "Sliced" if sliced else o  # noqa: E731
         if task_type in _AFFORD:
             objs = [o for o in objs if target(o) in _AFFORD[task_type]]
+        if task_type == "pick_two_obj_and_place":   # two big ones rarely fit one seat or shelf
+            objs = [o for o in objs if max(rooms.SIZES[o]) < 0.45]
         if not objs:
             continue
         obj = objs[int(rng.integers(len(objs)))]
@@ -164,6 +166,21 @@ def sample_task(room_type: str, rng: np.random.Generator, task_type: str | None 
         furn = tuple(x for x in (parent, station, toggle) if x)
         avoid_types = tuple(x for x in (parent, station) if x)
         avoid = ((obj, avoid_types),) + (((mrecep, (parent,)),) if mrecep else ())
+        # each required object needs somewhere to start that is not one it must avoid
+        sources = []
+        for thing, bad in avoid:
+            ok = sorted(r for r in furniture & cat.RECEPTACLES
+                        if accepts(r, thing) and r not in bad)
+            if not ok:
+                break
+            always = rooms.always_present(room_type)
+            if not any(r in always or r in furn for r in ok):
+                sources.append(ok[int(rng.integers(len(ok)))])
+        else:
+            furn += tuple(sources)
+            sources = None
+        if sources is not None:
+            continue
         spec = TaskSpec(task_type, obj, parent, mrecep, toggle, sliced, "", require, furn, avoid)
         return dataclasses.replace(spec, goal=goal_sentence(spec))
     raise RuntimeError(f"could not sample a {task_type} task for a {room_type}")

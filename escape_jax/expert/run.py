@@ -1,0 +1,115 @@
+"""Running the expert over episodes and reporting its figures (`escape expert`).
+
+  expert_solve_rate     solved ALFRED-derived episodes / episodes (goal >= 0.98)
+  expert_length_ratio   mean expert length / mean ALFRED L* (len(plan.low_actions)) over the
+                        solved episodes (goal 0.85 .. 1.15)
+  expert_procedural_solve_rate   the same solve rate on procedural episodes (room types in turn)
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+from escape_jax.config import SimConfig
+from escape_jax.expert.planner import ExpertResult, solve
+from escape_jax.sim import rooms
+
+
+def run_expert(state, info, task, env) -> dict:
+    """Solve one episode; a JSON-ready summary (success, length, goal conditions, failures)."""
+    res: ExpertResult = solve(state, info, task, env)
+    return {"success": bool(res.success), "length": res.length, "goal": list(res.goal),
+            "failures": res.failures, "error": res.error}
+
+
+def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg=None):
+    """Yield (trajectory, start state, episode SceneInfo, Task, cfg) for ALFRED-derived scenes,
+    building each floor plan once."""
+    from escape_jax.alfred.data import load_trajectories
+    from escape_jax.alfred.episode import setup_episode_info
+    from escape_jax.alfred.scenes import alfred_config, build_scene
+    from escape_jax.sim.tasks import task_from_pddl
+
+    cfg = alfred_config(cfg)
+    trajs = load_trajectories(split, data, limit)
+    built: dict = {}
+    for traj in trajs:
+        fp = traj["scene"]["floor_plan"]
+        if fp not in built:
+            same = [t for t in trajs if t["scene"]["floor_plan"] == fp]
+            built = {fp: build_scene(fp, same, layouts, cfg)}   # keep one plan in memory
+        scene, info = built[fp]
+        state, einfo = setup_episode_info(scene, info, traj, cfg)
+        yield traj, state, einfo, task_from_pddl(traj["task_type"], traj["pddl_params"]), cfg
+
+
+def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=None,
+                   log=None) -> list[dict]:
+    from escape_jax.sim.env import Env
+
+    envs: dict = {}
+    n = solved = 0
+    ours, theirs = [], []
+    t0 = time.time()
+    for traj, state, info, task, ecfg in alfred_episodes(data, layouts, split, limit, cfg):
+        env = envs.setdefault(ecfg, Env(ecfg))
+        r = run_expert(state, info, task, env)
+        n += 1
+        if r["success"]:
+            solved += 1
+            ours.append(r["length"])
+            theirs.append(len(traj["plan"]["low_actions"]))
+        if log:
+            log({"task_id": traj.get("task_id", ""), "task_type": traj["task_type"],
+                 "L*": len(traj["plan"]["low_actions"]), **r})
+    if n == 0:
+        raise ValueError(f"no {split} episodes to solve")
+    ratio = (sum(ours) / len(ours)) / (sum(theirs) / len(theirs)) if ours else float("nan")
+    return [
+        {"name": "expert_solve_rate", "value": solved / n, "unit": "fraction", "n": n,
+         "split": split, "goal": ">= 0.98", "seconds": round(time.time() - t0, 1)},
+        {"name": "expert_length_ratio", "value": ratio, "unit": "ratio", "n": len(ours),
+         "split": split, "goal": "0.85 .. 1.15",
+         "expert_mean": sum(ours) / max(len(ours), 1),
+         "alfred_mean": sum(theirs) / max(len(theirs), 1)},
+    ]
+
+
+def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log=None) -> list[dict]:
+    """Solve rate of the expert on `n` procedural episodes (room types in turn, seeds from seed0)."""
+    from escape_jax.sim.env import Env
+    from escape_jax.sim.procgen import generate_episode
+
+    cfg = cfg or SimConfig.default()
+    env = Env(cfg)
+    solved, lengths = 0, []
+    t0 = time.time()
+    for k in range(n):
+        room = rooms.ROOM_TYPES[k % len(rooms.ROOM_TYPES)]
+        state, info, spec = generate_episode(room, seed0 + k // len(rooms.ROOM_TYPES), cfg)
+        r = run_expert(state, info, spec, env)
+        solved += r["success"]
+        lengths.append(r["length"])
+        if log:
+            log({"room": room, "seed": seed0 + k // 4, "task_type": spec.task_type,
+                 "goal_text": spec.goal, **r})
+    return [{"name": "expert_procedural_solve_rate", "value": solved / max(n, 1),
+             "unit": "fraction", "n": n, "mean_length": sum(lengths) / max(n, 1),
+             "seconds": round(time.time() - t0, 1)}]
+
+
+def main(data=None, layouts=None, split="valid_seen", limit=None, as_json=False,
+         procedural=0) -> int:
+    """`escape expert`: ALFRED-derived episodes of `split` (at most `limit`), plus `procedural`
+    procedural episodes; prints one line per figure."""
+    lines = alfred_metrics(data, layouts, split, limit)
+    if procedural:
+        lines += procedural_metrics(procedural)
+    for line in lines:
+        if as_json:
+            print(json.dumps(line))
+        else:
+            extra = ", ".join(f"{k}={v}" for k, v in line.items() if k not in ("name", "value"))
+            print(f"{line['name']}: {line['value']:.4f} ({extra})")
+    return 0
