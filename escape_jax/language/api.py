@@ -1,0 +1,125 @@
+"""`parse(text, steps)`: an instruction to ALFRED parameters, a confidence and the subgoals.
+
+The entry point the agent and the `escape parse` command use. Input the goal ("Put a washed
+apple in the fridge.") and, when available, the step-by-step instructions; without steps the
+parser runs in the paper's goal-only mode. Empty text, or text in which the parser knows no
+word at all, raises ValueError with a message meant to be shown to the user as it is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from typing import Sequence
+
+from escape_jax.language.bundle import ParserBundle, ParserFileError, shipped
+from escape_jax.language.templates import Subgoal, expand
+from escape_jax.language.tokenizer import SPECIALS, UNK
+
+LOW_CONFIDENCE = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class Parse:
+    """ALFRED's internal parameters for one instruction (pddl_params fields) and what follows."""
+
+    task_type: str
+    object_target: str
+    parent_target: str
+    mrecep_target: str
+    toggle_target: str
+    object_sliced: bool
+    confidence: float  # the parser's joint probability of all six fields
+    subgoals: tuple[Subgoal, ...]
+    mode: str  # "goal" or "goal+steps"
+
+    @property
+    def pddl_params(self) -> dict:
+        return {"object_target": self.object_target, "parent_target": self.parent_target,
+                "mrecep_target": self.mrecep_target, "toggle_target": self.toggle_target,
+                "object_sliced": self.object_sliced}
+
+    def to_json(self) -> dict:
+        return {"task_type": self.task_type, **self.pddl_params, "confidence": self.confidence,
+                "mode": self.mode,
+                "subgoals": [{"action": g.action, "target": g.target} for g in self.subgoals]}
+
+
+def _clean_steps(steps) -> list[str] | None:
+    if steps is None:
+        return None
+    if isinstance(steps, str):
+        steps = steps.splitlines()
+    out = [s for s in (str(x).strip() for x in steps) if s]
+    return out or None
+
+
+def _check(bundle: ParserBundle, text: str, steps: list[str] | None) -> None:
+    if not isinstance(text, str):
+        raise ValueError(f"the instruction must be text, got {type(text).__name__}")
+    if not text.strip():
+        raise ValueError("empty instruction: give the goal, e.g. \"Put a clean mug in the "
+                         "coffee machine.\"")
+    known = [t for t in bundle.tokenizer.tokens(" ".join([text] + (steps or [])))
+             if t != UNK and t not in SPECIALS]
+    if not known:
+        raise ValueError(f"cannot parse {text!r}: none of its words is known to the parser "
+                         f"(it understands English household instructions such as \"Put a "
+                         f"washed apple in the fridge.\")")
+
+
+def parse_many(texts: Sequence[str], steps: Sequence[Sequence[str] | None] | None = None,
+               bundle: ParserBundle | None = None) -> list[Parse]:
+    """Batched `parse` (one jitted call per length bucket)."""
+    bundle = bundle or shipped()
+    steps = [None] * len(texts) if steps is None else [_clean_steps(s) for s in steps]
+    if len(steps) != len(texts):
+        raise ValueError(f"{len(texts)} goals but {len(steps)} step lists")
+    for t, s in zip(texts, steps):
+        _check(bundle, t, s)
+    values, probs = bundle.predict(list(texts), steps)
+    out = []
+    for v, p, s in zip(values, probs, steps):
+        sliced = v["object_sliced"] == "1"
+        subgoals = expand(v["task_type"], v["object_target"], v["parent_target"],
+                          v["mrecep_target"], v["toggle_target"], sliced)
+        out.append(Parse(v["task_type"], v["object_target"], v["parent_target"],
+                         v["mrecep_target"], v["toggle_target"], sliced, float(p), subgoals,
+                         "goal" if s is None else "goal+steps"))
+    return out
+
+
+def parse(text: str, steps: Sequence[str] | str | None = None,
+          bundle: ParserBundle | None = None) -> Parse:
+    """Parse one goal (and optional step-by-step instructions, a list or newline-separated)."""
+    return parse_many([text], [steps], bundle)[0]
+
+
+def format_parse(p: Parse) -> str:
+    lines = [f"task type      {p.task_type}",
+             f"object         {p.object_target}{' (sliced)' if p.object_sliced else ''}",
+             f"parent         {p.parent_target or '-'}",
+             f"movable recep  {p.mrecep_target or '-'}",
+             f"toggle         {p.toggle_target or '-'}",
+             f"confidence     {p.confidence:.3f}"
+             + ("  (low: the instruction may be ambiguous)" if p.confidence < LOW_CONFIDENCE
+                else ""),
+             f"mode           {p.mode}", "subgoals"]
+    lines += [f"  {i + 1:2d}. {g}" for i, g in enumerate(p.subgoals)]
+    return "\n".join(lines)
+
+
+def cli_parse(text: str, steps: Sequence[str] | str | None = None, as_json: bool = False,
+              parser_dir: str | None = None) -> int:
+    """`escape parse "TEXT" [--step S]... [--json]`: prints the parse; exit code 0, or 2 with a
+    message on stderr for bad input or unusable parser files."""
+    from escape_jax.language.bundle import load
+    try:
+        bundle = load(parser_dir) if parser_dir else shipped()
+        p = parse(text, steps, bundle)
+    except (ValueError, ParserFileError) as e:
+        print(f"escape parse: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(p.to_json()) if as_json else format_parse(p))
+    return 0

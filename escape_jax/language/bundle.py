@@ -1,0 +1,148 @@
+"""A trained parser as one value (tokenizer + label space + config + params), its files and its
+jitted batched prediction.
+
+Files (escape_jax/data/parser/): `params.msgpack` (flax.serialization bytes of the params) and
+`meta.json` (config, vocabulary, label space, the params' sha256, training figures). A missing,
+truncated or edited file raises ParserFileError naming the file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+import flax.serialization
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from escape_jax.language.labels import FIELDS, LabelSpace, constrained_decode
+from escape_jax.language.parser import Parser, ParserConfig
+from escape_jax.language.tokenizer import Tokenizer
+
+PARSER_DIR = Path(__file__).resolve().parent.parent / "data" / "parser"
+PARAMS_FILE, META_FILE = "params.msgpack", "meta.json"
+FORMAT = 1
+
+
+class ParserFileError(RuntimeError):
+    """The shipped or given parser files cannot be used."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ParserBundle:
+    tokenizer: Tokenizer
+    space: LabelSpace
+    config: ParserConfig
+    params: Any = dataclasses.field(repr=False)
+    info: dict = dataclasses.field(default_factory=dict, compare=False)
+
+    @functools.cached_property
+    def _predict(self):
+        model, space = Parser(self.config), self.space
+
+        @jax.jit
+        def predict(params, ids):
+            logits = model.apply({"params": params}, ids)
+            logp = {f: jax.nn.log_softmax(logits[f]) for f in FIELDS}
+            return constrained_decode(space, logp)
+        return predict
+
+    def encode(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None]) -> np.ndarray:
+        """Token ids (B, L), L the longest padded length in the batch."""
+        rows = [self.tokenizer.encode_episode(g, s, self.config.max_len)
+                for g, s in zip(goals, steps)]
+        out = np.zeros((len(rows), max(len(r) for r in rows)), np.int32)
+        for i, r in enumerate(rows):
+            out[i, :len(r)] = r
+        return out
+
+    def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Decoded label indices per field (B,) and joint log-probabilities (B,)."""
+        idx, score = self._predict(self.params, jnp.asarray(ids))
+        return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)
+
+    def predict(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None],
+                batch_size: int = 256) -> tuple[list[dict[str, str]], np.ndarray]:
+        """Field values (strings, as labels.field_values) and joint probabilities per text.
+
+        Texts are grouped by padded length so each batch compiles once per length bucket."""
+        if len(goals) != len(steps):
+            raise ValueError(f"{len(goals)} goals but {len(steps)} step lists")
+        ids_all = [self.tokenizer.encode_episode(g, s, self.config.max_len)
+                   for g, s in zip(goals, steps)]
+        values: list[dict[str, str] | None] = [None] * len(goals)
+        probs = np.zeros(len(goals), np.float64)
+        by_len: dict[int, list[int]] = {}
+        for i, r in enumerate(ids_all):
+            by_len.setdefault(len(r), []).append(i)
+        for length, members in sorted(by_len.items()):
+            for k in range(0, len(members), batch_size):
+                chunk = members[k:k + batch_size]
+                ids = np.zeros((batch_size, length), np.int32)
+                for j, i in enumerate(chunk):
+                    ids[j] = ids_all[i]
+                idx, score = self.predict_ids(ids)
+                for j, i in enumerate(chunk):
+                    values[i] = {f: self.space.values[f][int(idx[f][j])] for f in FIELDS}
+                    probs[i] = float(np.exp(score[j]))
+        return values, probs
+
+    def save(self, folder: str | Path, info: dict | None = None) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        blob = flax.serialization.to_bytes(jax.device_get(self.params))
+        meta = {"format": FORMAT, "config": self.config.to_json(),
+                "tokenizer": self.tokenizer.to_json(), "labels": self.space.to_json(),
+                "params_sha256": hashlib.sha256(blob).hexdigest(), "info": info or self.info}
+        (folder / PARAMS_FILE).write_bytes(blob)
+        (folder / META_FILE).write_text(json.dumps(meta, indent=0))
+        return folder
+
+
+def _template_params(config: ParserConfig):
+    ids = jnp.zeros((1, 32), jnp.int32)
+    return jax.eval_shape(lambda: Parser(config).init(jax.random.PRNGKey(0), ids))["params"]
+
+
+def load(folder: str | Path | None = None) -> ParserBundle:
+    """The parser saved in `folder` (default: the one shipped with the package)."""
+    folder = Path(folder) if folder is not None else PARSER_DIR
+    meta_path, params_path = folder / META_FILE, folder / PARAMS_FILE
+    for p in (meta_path, params_path):
+        if not p.is_file():
+            raise ParserFileError(f"parser file missing: {p} (train one with "
+                                  f"escape_jax.language.train.train(out_dir=...))")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ParserFileError(f"{meta_path}: not valid JSON ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ParserFileError(f"{meta_path}: not a format-{FORMAT} parser description")
+    blob = params_path.read_bytes()
+    if hashlib.sha256(blob).hexdigest() != meta.get("params_sha256"):
+        raise ParserFileError(f"{params_path}: corrupt (sha256 differs from {meta_path.name})")
+    try:
+        config = ParserConfig.from_json(meta["config"])
+        tokenizer = Tokenizer.from_json(meta["tokenizer"])
+        space = LabelSpace.from_json(meta["labels"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ParserFileError(f"{meta_path}: {e}") from None
+    try:
+        target = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype),
+                                        _template_params(config))
+        params = flax.serialization.from_bytes(target, blob)
+    except Exception as e:  # msgpack/flax raise many kinds; all mean the same to the user
+        raise ParserFileError(f"{params_path}: unreadable params ({type(e).__name__}: {e})") from None
+    return ParserBundle(tokenizer, space, config, jax.tree_util.tree_map(jnp.asarray, params),
+                        meta.get("info", {}))
+
+
+@functools.lru_cache(maxsize=1)
+def shipped() -> ParserBundle:
+    """The packaged parser, loaded once per process."""
+    return load(None)

@@ -1,0 +1,196 @@
+"""Training the instruction parser from scratch on ALFRED's train annotations (CPU, minutes).
+
+Every (trajectory, annotation) episode gives two examples, the goal alone and the goal with its
+step-by-step instructions, so one model serves both input modes. Examples are bucketed by
+padded length (multiples of 32) so that goal-only batches stay short; a batch is padded with
+zero-weight rows to a fixed size, so there is one compiled step per length bucket. The same
+seed gives the same batches, the same dropout and the same params.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from escape_jax.alfred.data import episodes, load_trajectories
+from escape_jax.language.bundle import ParserBundle
+from escape_jax.language.labels import FIELDS, build_label_space, field_values
+from escape_jax.language.parser import Parser, ParserConfig
+from escape_jax.language.tokenizer import build_tokenizer
+
+MODES = ("goal", "goal+steps")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 8
+    batch_size: int = 64
+    learning_rate: float = 2e-3
+    warmup_steps: int = 200
+    weight_decay: float = 0.01
+    label_smoothing: float = 0.05
+    min_count: int = 2
+    seed: int = 0
+    limit: int | None = None  # at most this many train trajectories (tests)
+    modes: tuple[str, ...] = MODES
+
+    @classmethod
+    def tiny(cls, **kw) -> "TrainConfig":
+        return dataclasses.replace(cls(epochs=1, batch_size=16, warmup_steps=2, limit=24), **kw)
+
+    @classmethod
+    def default(cls, **kw) -> "TrainConfig":
+        return dataclasses.replace(cls(), **kw)
+
+    def __post_init__(self):
+        bad = set(self.modes) - set(MODES)
+        if bad or not self.modes:
+            raise ValueError(f"modes must be a non-empty subset of {MODES}, got {self.modes}")
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError("epochs and batch_size must be >= 1")
+
+
+def make_examples(eps, tokenizer, space, max_len: int, modes=MODES):
+    """(ids (L,), label indices (n_fields,)) per episode and mode."""
+    xs, ys = [], []
+    for e in eps:
+        lab = space.encode(field_values(e.task_type, e.pddl_params))
+        y = np.array([lab[f] for f in FIELDS], np.int32)
+        for m in modes:
+            xs.append(tokenizer.encode_episode(e.goal, e.steps if m == "goal+steps" else None,
+                                               max_len))
+            ys.append(y)
+    return xs, ys
+
+
+def _batches(xs, ys, batch_size: int, rng: np.random.Generator):
+    """Shuffled fixed-size batches within length buckets; rows past the data have weight 0."""
+    buckets: dict[int, list[int]] = {}
+    for i, x in enumerate(xs):
+        buckets.setdefault(len(x), []).append(i)
+    plan = []
+    for length in sorted(buckets):
+        idx = np.array(buckets[length])
+        rng.shuffle(idx)
+        plan += [(length, idx[k:k + batch_size]) for k in range(0, len(idx), batch_size)]
+    order = rng.permutation(len(plan))
+    for o in order:
+        length, idx = plan[o]
+        ids = np.zeros((batch_size, length), np.int32)
+        ids[:, 0] = 2  # padded rows hold a lone <goal> so that no row is all padding
+        y = np.zeros((batch_size, len(FIELDS)), np.int32)
+        w = np.zeros(batch_size, np.float32)
+        for j, i in enumerate(idx):
+            ids[j], y[j], w[j] = xs[i], ys[i], 1.0
+        yield ids, y, w
+
+
+def _loss_fn(model, smoothing, sizes):
+    def loss(params, ids, y, w, key):
+        logits = model.apply({"params": params}, ids, train=True, rngs={"dropout": key})
+        total, accs = 0.0, []
+        for k, (f, n) in enumerate(sizes):
+            target = optax.smooth_labels(jax.nn.one_hot(y[:, k], n), smoothing)
+            ce = optax.softmax_cross_entropy(logits[f], target)
+            total = total + jnp.sum(ce * w) / jnp.maximum(jnp.sum(w), 1.0)
+            accs.append(jnp.argmax(logits[f], -1) == y[:, k])
+        exact = jnp.all(jnp.stack(accs, -1), -1)
+        return total, jnp.sum(exact * w) / jnp.maximum(jnp.sum(w), 1.0)
+    return loss
+
+
+def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
+          data: str | Path | None = None, out_dir: str | Path | None = None,
+          log: Callable[[str], None] | None = print) -> ParserBundle:
+    """Train a parser on `load_trajectories('train', data)`; save it to out_dir if given."""
+    cfg = cfg or TrainConfig.default()
+    model_cfg = model_cfg or ParserConfig.default()
+    t0 = time.time()
+    trajs = load_trajectories("train", data, cfg.limit)
+    eps = episodes(trajs)
+    if not eps:
+        raise ValueError("no training episodes (trajectories without turk_annotations?)")
+    texts = [e.goal for e in eps] + [s for e in eps for s in e.steps]
+    tokenizer = build_tokenizer(texts, cfg.min_count)
+    space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
+    model_cfg = dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
+                                    field_sizes=tuple(space.sizes().items()))
+    xs, ys = make_examples(eps, tokenizer, space, model_cfg.max_len, cfg.modes)
+    model = Parser(model_cfg)
+    key = jax.random.PRNGKey(cfg.seed)
+    key, init_key = jax.random.split(key)
+    params = model.init(init_key, jnp.zeros((1, 32), jnp.int32))["params"]
+    steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
+                          np.unique([len(x) for x in xs], return_counts=True)[1])
+    total_steps = steps_per_epoch * cfg.epochs
+    schedule = optax.warmup_cosine_decay_schedule(
+        0.0, cfg.learning_rate, min(cfg.warmup_steps, max(total_steps // 2, 1)),
+        max(total_steps, 2), cfg.learning_rate * 0.02)
+    no_decay = lambda p: jax.tree_util.tree_map_with_path(
+        lambda path, x: x.ndim > 1 and "Embed" not in jax.tree_util.keystr(path), p)
+    tx = optax.chain(optax.clip_by_global_norm(1.0),
+                     optax.adamw(schedule, weight_decay=cfg.weight_decay, mask=no_decay))
+    opt_state = tx.init(params)
+    loss = _loss_fn(model, cfg.label_smoothing, model_cfg.field_sizes)
+
+    @jax.jit
+    def step(params, opt_state, ids, y, w, key):
+        (l, acc), g = jax.value_and_grad(loss, has_aux=True)(params, ids, y, w, key)
+        upd, opt_state = tx.update(g, opt_state, params)
+        return optax.apply_updates(params, upd), opt_state, l, acc
+
+    rng = np.random.default_rng(cfg.seed)
+    history = []
+    for epoch in range(cfg.epochs):
+        te, ls, accs, ns = time.time(), [], [], []
+        for ids, y, w in _batches(xs, ys, cfg.batch_size, rng):
+            key, sub = jax.random.split(key)
+            params, opt_state, l, acc = step(params, opt_state, ids, y, w, sub)
+            ls.append(float(l)), accs.append(float(acc)), ns.append(float(w.sum()))
+        ns = np.array(ns)
+        rec = {"epoch": epoch + 1, "loss": float(np.dot(ls, ns) / ns.sum()),
+               "train_exact": float(np.dot(accs, ns) / ns.sum()), "seconds": time.time() - te}
+        history.append(rec)
+        if out_dir is not None:  # every epoch, so that an interrupted run leaves a usable parser
+            ParserBundle(tokenizer, space, model_cfg, params).save(out_dir, {"history": history})
+        if log:
+            log(f"epoch {rec['epoch']}/{cfg.epochs} loss {rec['loss']:.4f} "
+                f"train exact (argmax, dropout on) {rec['train_exact']:.4f} "
+                f"{rec['seconds']:.0f}s")
+    info = {"train_config": {k: v for k, v in dataclasses.asdict(cfg).items()},
+            "episodes": len(eps), "examples": len(xs), "history": history,
+            "train_seconds": time.time() - t0}
+    bundle = ParserBundle(tokenizer, space, model_cfg, params, info)
+    if out_dir is not None:
+        bundle.save(out_dir, info)
+    return bundle
+
+
+def param_count(params) -> int:
+    return int(sum(np.prod(x.shape) for x in jax.tree_util.tree_leaves(params)))
+
+
+
+def shipped_recipe() -> tuple[TrainConfig, ParserConfig]:
+    """The configuration the shipped parser (escape_jax/data/parser) was trained with."""
+    return (TrainConfig(epochs=5, learning_rate=3e-3),
+            ParserConfig(d_model=96, mlp_dim=192, max_len=192))
+
+
+def cli_train(out_dir: str, data: str | None = None, epochs: int | None = None,
+              seed: int = 0) -> int:
+    """`escape train parser --out DIR [--data PATH] [--epochs N] [--seed S]`: retrains the
+    shipped parser's recipe and saves it to DIR (load it with --parser-dir DIR)."""
+    cfg, model_cfg = shipped_recipe()
+    cfg = dataclasses.replace(cfg, seed=seed, **({"epochs": epochs} if epochs else {}))
+    bundle = train(cfg, model_cfg, data=data, out_dir=out_dir)
+    print(f"saved parser to {out_dir} ({param_count(bundle.params)} params, "
+          f"{bundle.info['train_seconds']:.0f}s)")
+    return 0

@@ -1,0 +1,52 @@
+"""Training: same seed => same params; a different seed differs; saved bundles reload."""
+
+import jax
+import numpy as np
+import pytest
+
+from escape_jax.language.bundle import ParserFileError, load
+from escape_jax.language.parser import ParserConfig
+from escape_jax.language.train import TrainConfig, train
+
+CFG = TrainConfig.tiny(limit=12, modes=("goal",))
+MODEL = ParserConfig.tiny()
+
+
+def leaves(b):
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(b.params)]
+
+
+@pytest.fixture(scope="module")
+def trained():
+    return train(CFG, MODEL, log=None)
+
+
+def test_same_seed_same_params(trained):
+    again = train(CFG, MODEL, log=None)
+    assert all(np.array_equal(a, b) for a, b in zip(leaves(trained), leaves(again)))
+    other = train(TrainConfig.tiny(limit=12, modes=("goal",), seed=1), MODEL, log=None)
+    assert not all(np.array_equal(a, b) for a, b in zip(leaves(trained), leaves(other)))
+
+
+def test_save_load_roundtrip_and_corruption(trained, tmp_path):
+    folder = trained.save(tmp_path / "p")
+    back = load(folder)
+    assert all(np.array_equal(a, b) for a, b in zip(leaves(trained), leaves(back)))
+    goals = ["Put the apple in the fridge.", "Turn on the lamp while holding the book."]
+    assert trained.predict(goals, [None, None])[0] == back.predict(goals, [None, None])[0]
+    blob = (folder / "params.msgpack").read_bytes()
+    (folder / "params.msgpack").write_bytes(blob[:-10])
+    with pytest.raises(ParserFileError, match="corrupt"):
+        load(folder)
+    (folder / "meta.json").write_text("{not json")
+    with pytest.raises(ParserFileError, match="not valid JSON"):
+        load(folder)
+    with pytest.raises(ParserFileError, match="missing"):
+        load(tmp_path / "nowhere")
+
+
+def test_bad_configs():
+    with pytest.raises(ValueError, match="modes"):
+        TrainConfig(modes=("speech",))
+    with pytest.raises(ValueError, match="divisible"):
+        ParserConfig(d_model=10, num_heads=4)
