@@ -16,6 +16,7 @@ Shapes for one episode (vmap adds a leading batch axis to every leaf):
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import jax
@@ -73,11 +74,16 @@ def init_params(seed: int, cfg: MappingConfig) -> Params:
     """
     if not isinstance(seed, int):
         raise TypeError(f"seed must be a Python int, got {type(seed).__name__}")
+    return _init_fn(cfg)(jax.random.key(seed, impl="rbg"))
 
+
+@functools.lru_cache(maxsize=16)
+def _init_fn(cfg: MappingConfig):
+    """The jitted initialiser of one config, compiled once per config."""
     def init(key):
         return EpisodicSpatialMemory(cfg).init(key, *_dummy_inputs(cfg),
                                                method=EpisodicSpatialMemory.init_all)
-    return jax.jit(init)(jax.random.key(seed, impl="rbg"))
+    return jax.jit(init)
 
 
 def init_memory(params: Params, cfg: MappingConfig, origin=(0.0, 0.0)) -> Memory:
@@ -126,9 +132,10 @@ vmap over episodes: jax.vmap(mapping_step, in_axes=(None, 0, 0)).
 """
 
 
-def grounding(params: Params, memory: Memory, outputs: MappingOutputs, class_ids,
-              size: int | None = None) -> jax.Array:
-    """Mask logits f32[K, size, size] of classes `class_ids` i32[K] in the current frame.
+def _grounding(params: Params, memory: Memory, outputs: MappingOutputs, class_ids,
+               size: int | None = None) -> jax.Array:
+    """(params, memory, outputs, class_ids, size=None) -> mask logits f32[K, size, size];
+    jitted. Classes `class_ids` i32[K] in the current frame.
 
     Uses the memory and map of the SAME step (the pair `mapping_step` returned). `size`
     defaults to the model's input size; pass the simulator's frame size (e.g. 300) to get
@@ -144,6 +151,10 @@ def grounding(params: Params, memory: Memory, outputs: MappingOutputs, class_ids
         params, memory.features.reshape(g * g, -1), outputs.map_logits.reshape(g * g, -1),
         outputs.feat2d, class_ids, method=EpisodicSpatialMemory.ground)
     return jnp.moveaxis(upsample(jnp.moveaxis(logits, 0, -1), (size, size)), -1, 0)
+
+
+grounding = jax.jit(_grounding, static_argnames="size")
+grounding.__doc__ = _grounding.__doc__
 
 
 def scan_episode(params: Params, memory: Memory, rgb: jax.Array, poses: jax.Array,

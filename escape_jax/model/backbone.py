@@ -20,8 +20,12 @@ import jax.numpy as jnp
 
 
 def groups_for(channels: int) -> int:
-    """32 groups where possible (the GroupNorm paper's default), fewer for narrow layers."""
-    return math.gcd(32, channels)
+    """Up to 32 groups (the GroupNorm paper's default) of at least 4 channels each.
+
+    One channel per group is degenerate on a 1x1 map (stride 32 of a 32 px input): the
+    variance is 0 and rounding noise is amplified by 1/sqrt(eps).
+    """
+    return math.gcd(32, max(1, channels // 4))
 
 
 def conv(features: int, k: int, stride: int = 1, name: str | None = None) -> nn.Conv:
