@@ -9,6 +9,7 @@ SetObjectPoses(object_poses) -> TeleportFull(init_action). Here:
   * sliceable objects get `cfg.slices_per_object` slice slots, the task's target type first,
     while the object capacity allows;
   * each object's parent is the receptacle whose surface holds it (`infer_parents`);
+  * boxes start open (the experts put things into them without opening them);
   * `object_toggles` switch every object of the named type; `dirty_and_empty` makes the
     dirtyable objects dirty (THOR's empty-the-containers has no counterpart: there is no liquid);
   * the agent stands at init_action (x, z, rotation, horizon), the floor at y - 0.901.
@@ -29,6 +30,8 @@ from escape_jax.alfred.data import room_type
 
 # THOR's CanBeDirty types among those ALFRED can clean.
 DIRTYABLE = frozenset({"Bowl", "Cloth", "Cup", "Mug", "Pan", "Plate", "Pot"})
+# Openables that THOR's scenes hold open at start (the experts put things in boxes unopened).
+START_OPEN = frozenset({"Box"})
 
 
 def _plan(info: SceneInfo) -> PlanModel:
@@ -131,8 +134,9 @@ def start_state(scene, einfo: SceneInfo, traj: dict) -> WorldState:
     dirty = np.zeros(len(types), bool)
     if sc.get("dirty_and_empty"):
         dirty = np.isin(types, [cat.TYPE_ID[t] for t in DIRTYABLE]) & np.asarray(scene.obj_valid)
+    opened = np.isin(types, [cat.TYPE_ID[t] for t in START_OPEN]) & np.asarray(scene.obj_valid)
     return state.replace(obj_parent=jnp.asarray(parents), obj_on=jnp.asarray(on),
-                         obj_dirty=jnp.asarray(dirty))
+                         obj_dirty=jnp.asarray(dirty), obj_open=jnp.asarray(opened))
 
 
 def setup_episode(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> WorldState:

@@ -40,8 +40,9 @@ _API_TO_ACTION = {"MoveAhead": "MoveAhead_25", "RotateLeft": "RotateLeft_90",
 
 
 def resolve_object(info: SceneInfo, object_id: str) -> int:
-    """The scene slot an ALFRED objectId names: exact, else the same type within 3 cm (THOR
-    rounds some positions differently), else a slice of that whole (slice k -> slot k mod n)."""
+    """The scene slot an ALFRED objectId names: exact, else the nearest of the same type within
+    3 cm in x, z and 10 cm in y (THOR rounds some positions differently and names a few fixtures
+    at two heights), else a slice of that whole (slice k -> slot k mod n)."""
     ids = info.object_ids
     if object_id in ids:
         return ids.index(object_id)
@@ -55,13 +56,13 @@ def resolve_object(info: SceneInfo, object_id: str) -> int:
         k = int(parts[4].rsplit("_", 1)[1]) - 1
         return slices[k % len(slices)]
     typ, pos = sizes.id_type(object_id), sizes.id_pos(object_id)
-    best, best_d = -1, 0.03
+    best, best_d = -1, 1e9
     for i, s in enumerate(ids):
         if s.count("|") != object_id.count("|") or info.types[i] != typ:
             continue
-        d = float(np.abs(sizes.id_pos(s) - pos).max())
-        if d <= best_d:
-            best, best_d = i, d
+        d = np.abs(sizes.id_pos(s) - pos)
+        if d[0] < 0.03 and d[2] < 0.03 and d[1] < 0.1 and d.sum() < best_d:
+            best, best_d = i, float(d.sum())
     if best < 0:
         raise KeyError(f"objectId {object_id!r} is not in scene {info.name}")
     return best
@@ -109,7 +110,7 @@ class TrajResult:
     satisfied: int
     total: int
     first_failure: dict | None
-    ious: list   # (action, iou)
+    ious: list   # (action, target type, iou)
 
 
 def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult:
@@ -139,7 +140,8 @@ def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult
                 box = instance_bbox(np.asarray(instance), obj)
                 rec = low["discrete_action"].get("args", {}).get("bbox")
                 if rec is not None and len(rec) == 4:
-                    ious.append((name, 0.0 if box is None else float(sizes.box_iou(box, rec))))
+                    ious.append((name, sizes.id_type(target),
+                                 0.0 if box is None else float(sizes.box_iou(box, rec))))
                 state, ok, err = interact(state, a, jnp.int32(obj), instance)
                 ok, msg = bool(ok), act.ERRORS[int(err)]
         if not ok and first is None:
@@ -185,7 +187,7 @@ def report(results: list[TrajResult], split: str) -> dict:
                 "unit": "fraction", "n": n}]
     by = defaultdict(list)
     for r in results:
-        for a, iou in r.ious:
+        for a, _, iou in r.ious:
             by[a].append(iou)
     for a in sorted(by):
         metrics.append({"name": "bbox_iou", "split": split, "action": a,
@@ -193,4 +195,32 @@ def report(results: list[TrajResult], split: str) -> dict:
     failures = [{"task_id": r.task_id, "floor_plan": r.floor_plan, "satisfied": r.satisfied,
                  "total": r.total, "first_failure": r.first_failure}
                 for r in results if not r.success]
-    return {"metrics": metrics, "failures": failures}
+    by_type = defaultdict(list)
+    for r in results:
+        for a, typ, iou in r.ious:
+            by_type[f"{a}:{typ}"].append(iou)
+    per_type = {k: [round(float(np.mean(v)), 3), len(v)] for k, v in sorted(by_type.items())}
+    return {"metrics": metrics, "failures": failures, "iou_by_type": per_type}
+
+
+def run(split: str = "valid_seen", data=None, layouts=None, limit: int | None = None,
+        pool: bool = True, cfg: SimConfig | None = None, progress: bool = False) -> dict:
+    """`escape alfred replay`: replay a split's experts. With `pool`, each floor plan's scene is
+    built from every trajectory at hand for it (the vendored train and valid_seen plus the
+    replayed split), else from the replayed trajectories alone."""
+    from escape_jax.alfred.data import load_trajectories
+
+    trajs = load_trajectories(split, data)
+    if limit is not None:
+        trajs = trajs[:limit]
+    scene_trajs = None
+    if pool:
+        plans = {t["scene"]["floor_plan"] for t in trajs}
+        seen = {t.get("task_id") for t in trajs}
+        scene_trajs = list(trajs)
+        for source in ("train", "valid_seen"):
+            for t in load_trajectories(source):
+                if t["scene"]["floor_plan"] in plans and t.get("task_id") not in seen:
+                    scene_trajs.append(t)
+                    seen.add(t.get("task_id"))
+    return replay(trajs, layouts, cfg, None, scene_trajs=scene_trajs, split=split, progress=progress)

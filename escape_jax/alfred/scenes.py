@@ -42,7 +42,7 @@ MIN_CEILING = 2.6
 EXTRA_MOVABLE = frozenset({"PaperTowelRoll", "ScrubBrush", "TeddyBear", "Boots"})
 MOVABLE = cat.PICKUPABLE | EXTRA_MOVABLE
 # Receptacles whose contents sit below their rim (tested with an inside test, not a top test).
-BINS = frozenset({"GarbageCan", "LaundryHamper", "SinkBasin", "BathtubBasin", "Bowl", "Pot",
+BINS = frozenset({"GarbageCan", "LaundryHamper", "Bowl", "Pot",
                   "Pan", "Cup", "Mug", "Box"}) | cat.OPENABLE
 # Hand-set sizes for types the data never shows up close: (half extents along the wall,
 # vertical, depth), height of the bottom above the floor, whether it hangs on a wall.
@@ -84,10 +84,11 @@ class Fixture:
     surf_lo: np.ndarray | None = None
     surf_hi: np.ndarray | None = None
     source: str = "fit"              # fit | prior | placed
+    holes: list = dataclasses.field(default_factory=list)   # (lo, hi) footprints cut out
 
     def to_json(self) -> dict:
         d = {"object_id": self.object_id, "type": self.type, "front": self.front, "source": self.source,
-             "lo": _r(self.lo), "hi": _r(self.hi)}
+             "lo": _r(self.lo), "hi": _r(self.hi), "holes": [[_r(a), _r(b)] for a, b in self.holes]}
         if self.surf_lo is not None:
             d["surf_lo"], d["surf_hi"] = _r(self.surf_lo), _r(self.surf_hi)
         return d
@@ -96,7 +97,27 @@ class Fixture:
     def from_json(cls, d: dict) -> "Fixture":
         a = lambda k: None if k not in d else np.asarray(d[k], np.float32)  # noqa: E731
         return cls(d["object_id"], d["type"], a("lo"), a("hi"), d["front"], a("surf_lo"),
-                   a("surf_hi"), d.get("source", "fit"))
+                   a("surf_hi"), d.get("source", "fit"),
+                   [(np.asarray(x, np.float32), np.asarray(y, np.float32)) for x, y in d.get("holes", [])])
+
+    def boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The fixture's box minus the footprints of its holes (each split into <= 4 boxes)."""
+        out = [(self.lo.copy(), self.hi.copy())]
+        for hlo, hhi in self.holes:
+            nxt = []
+            for lo, hi in out:
+                if np.any(hhi[[0, 2]] <= lo[[0, 2]]) or np.any(hlo[[0, 2]] >= hi[[0, 2]]):
+                    nxt.append((lo, hi))
+                    continue
+                x0, x1 = max(lo[0], hlo[0]), min(hi[0], hhi[0])
+                for a, b in ((lo[0], x0), (x1, hi[0])):          # left and right strips
+                    if b - a > 1e-3:
+                        nxt.append((np.array([a, lo[1], lo[2]], np.float32), np.array([b, hi[1], hi[2]], np.float32)))
+                for a, b in ((lo[2], max(lo[2], hlo[2])), (min(hi[2], hhi[2]), hi[2])):
+                    if b - a > 1e-3:
+                        nxt.append((np.array([x0, lo[1], a], np.float32), np.array([x1, hi[1], b], np.float32)))
+            out = nxt
+        return out or [(self.lo.copy(), self.hi.copy())]
 
 
 @dataclasses.dataclass
@@ -176,12 +197,19 @@ def fixed_object_ids(trajs: list[dict], openable: dict) -> dict[str, str]:
             add(a.get("receptacleObjectId"))
     for cid in coords:                       # only where no known id of that type is near
         typ = sizes.id_type(cid)
-        if typ in MOVABLE or typ not in cat.TYPE_ID:
-            continue
-        p = sizes.id_pos(cid)
-        if not any(t == typ and np.abs(sizes.id_pos(o) - p).max() < 0.03 for o, t in found.items()):
-            found[cid] = typ
-    return dict(sorted(found.items()))
+        if typ not in MOVABLE and typ in cat.TYPE_ID:
+            found.setdefault(cid, typ)
+    out: dict[str, str] = {}
+    for oid, typ in sorted(found.items()):   # THOR names some fixtures at two heights
+        if not any(t == typ and same_place(o, oid) for o, t in out.items()):
+            out[oid] = typ
+    return out
+
+
+def same_place(a: str, b: str) -> bool:
+    """Two objectIds of one type that name the same fixture (x, z within 3 cm, y within 10)."""
+    d = np.abs(sizes.id_pos(a) - sizes.id_pos(b))
+    return bool(d[0] < 0.03 and d[2] < 0.03 and d[1] < 0.1)
 
 
 def nav_cells(layout: list, trajs: list[dict]) -> set[tuple[int, int]]:
@@ -375,11 +403,16 @@ def _set_surface(f: Fixture) -> None:
         f.surf_hi = np.array([f.hi[0], f.hi[1], f.hi[2]], np.float32)
 
 
-def _grow_to_hold(f: Fixture, lo: np.ndarray, hi: np.ndarray) -> None:
+def _grow_to_hold(f: Fixture, lo: np.ndarray, hi: np.ndarray, limit: float = 0.3) -> None:
     """Make fixture `f` hold an object box: grow its footprint (and, for a top surface, move the
-    top to the object's bottom; for a container, lower the floor) so the object rests in it."""
+    top to the object's bottom; for a container, lower the floor) so the object rests in it.
+    An openable grows by at most `limit` (it would swallow its neighbours' things)."""
     c = (lo + hi) / 2
     pad = 0.03
+    if f.type in cat.OPENABLE:
+        reach = np.maximum(np.maximum(f.lo - c, c - f.hi), 0)
+        if reach.max() > limit:
+            return
     f.lo[[0, 2]] = np.minimum(f.lo[[0, 2]], c[[0, 2]] - pad)
     f.hi[[0, 2]] = np.maximum(f.hi[[0, 2]], c[[0, 2]] + pad)
     if f.type in cat.OPENABLE or f.type in ("GarbageCan", "LaundryHamper"):
@@ -482,6 +515,31 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
             f.surf_lo[[0, 2]] = np.minimum(s_lo[[0, 2]], f.surf_lo[[0, 2]])
             f.surf_hi[[0, 2]] = np.maximum(s_hi[[0, 2]], f.surf_hi[[0, 2]])
 
+    for f in fixtures:
+        if f.type not in BINS:
+            for lo, hi in boxes_seen:
+                _carve(f, lo, hi)
+    for f in fixtures:
+        if f.type == "Shelf":                  # shelves are boards, not blocks
+            f.lo[1] = max(f.lo[1], f.hi[1] - 0.04)
+            _set_surface_keep(f)
+    for g in fixtures:                         # a basin is a hole in the counter around it
+        if g.type not in ("SinkBasin", "BathtubBasin"):
+            continue
+        for f in fixtures:
+            if f is g or f.type in cat.OPENABLE or f.type in ("SinkBasin", "BathtubBasin"):
+                continue
+            overlap = np.minimum(f.hi, g.hi) - np.maximum(f.lo, g.lo)
+            if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > g.hi[1] - 0.02:
+                f.holes.append((g.lo.copy(), g.hi.copy()))
+    vol = lambda b: float(np.prod(b.hi - b.lo))  # noqa: E731
+    for f in fixtures:
+        if f.type not in BINS:
+            for g in fixtures:
+                if g is not f and g.type not in ("SinkBasin", "BathtubBasin") and (
+                        g.type in cat.OPENABLE or vol(g) < vol(f)):
+                    _carve(f, g.lo, g.hi)
+
     ceiling_y = max(floor_y + MIN_CEILING, max([f.hi[1] for f in fixtures], default=0.0) + 0.1)
     extra = set()
     for lo, hi in boxes_seen:
@@ -491,7 +549,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
             if s["fresh"]:
                 extra.update(_sight_cells(s["cam"][[0, 2]], s["pos"][[0, 2]]))
     region = _region(nav, [(f.lo, f.hi) for f in fixtures], extra)
-    _place_missing(fixtures, lay["objects"], trajs, region, nav, floor_y, floor_plan)
+    _place_missing(fixtures, lay["objects"], trajs, region, nav | extra, floor_y, floor_plan)
     region = _region(nav, [(f.lo, f.hi) for f in fixtures], extra)
     walls = _walls(region, floor_y, ceiling_y)
     cells = np.array(sorted(region), np.float32) * CELL
@@ -510,18 +568,45 @@ def _took_from(traj: dict, ids: dict) -> dict[str, str]:
         if not cid:
             continue
         typ, p = sizes.id_type(cid), sizes.id_pos(cid)
-        best = [o for o, t in ids.items() if t == typ and np.abs(sizes.id_pos(o) - p).max() < 0.03]
+        best = [o for o, t in ids.items() if t == typ and same_place(o, cid)]
         if best:
             out.setdefault(pa.get("objectId"), best[0])
     return out
+
+
+def _carve(f: Fixture, lo: np.ndarray, hi: np.ndarray) -> None:
+    """A solid fixture must not swallow what the episodes show inside it: if the box [lo, hi]
+    has its centre inside `f`, lower f's top to its bottom (the thing rests on f) or, when it
+    sits low in f, lift f's bottom above it (f is a top over it, like a counter over a
+    cabinet)."""
+    c = (lo + hi) / 2
+    if not (np.all(c > f.lo) and np.all(c < f.hi)):
+        return
+    mid = (f.lo[1] + f.hi[1]) / 2
+    if lo[1] >= mid or hi[1] + 0.01 > f.hi[1] - 0.03:
+        f.hi[1] = max(lo[1], f.lo[1] + 0.02)
+    else:
+        f.lo[1] = hi[1] + 0.01
+    _set_surface_keep(f)
+
+
+def _set_surface_keep(f: Fixture) -> None:
+    """Reset the surface height from the box but keep the surface's grown footprint."""
+    if f.surf_lo is None:
+        _set_surface(f)
+        return
+    s_lo, s_hi = f.surf_lo.copy(), f.surf_hi.copy()
+    _set_surface(f)
+    f.surf_lo[[0, 2]] = np.minimum(s_lo[[0, 2]], f.surf_lo[[0, 2]])
+    f.surf_hi[[0, 2]] = np.maximum(s_hi[[0, 2]], f.surf_hi[[0, 2]])
 
 
 def _nearest_holder(fx: list[Fixture], lo, hi, reach: float = 0.6) -> int:
     c = (lo + hi) / 2
     best, best_d = -1, reach
     for i, f in enumerate(fx):
-        if f.surf_lo is None or f.type in ("SinkBasin", "BathtubBasin", "StoveBurner", "Toaster",
-                                           "CoffeeMachine"):
+        if f.surf_lo is None or f.type in cat.OPENABLE or f.type in (
+                "SinkBasin", "BathtubBasin", "StoveBurner", "Toaster", "CoffeeMachine"):
             continue
         dx = max(f.lo[0] - c[0], 0, c[0] - f.hi[0])
         dz = max(f.lo[2] - c[2], 0, c[2] - f.hi[2])
@@ -553,16 +638,11 @@ def _place_missing(fixtures, types, trajs, region, nav, floor_y, name) -> None:
             continue
         if typ in ("Sink", "Bathtub") and any(f.type == typ + "Basin" for f in fixtures):
             basin = next(f for f in fixtures if f.type == typ + "Basin")
-            lo, hi = basin.lo.copy(), basin.hi.copy()
-            axis = 2 if basin.front in (4, 5) else 0
-            back = 1 if basin.front in (4, 0) else -1         # away from the agent
-            if back > 0:
-                lo[axis] = hi[axis]
-                hi[axis] = hi[axis] + 0.12
-            else:
-                hi[axis] = lo[axis]
-                lo[axis] = lo[axis] - 0.12
-            hi[1] = max(basin.hi[1] + 0.05, sizes.id_pos(basin.object_id)[1])
+            lo, hi = basin.lo.copy(), basin.hi.copy()      # the bowl under its basin
+            hi[1] = lo[1]
+            lo[1] = max(lo[1] - 0.05, floor_y)
+            if hi[1] - lo[1] < 0.01:
+                hi[1] = lo[1] + 0.01
             f = Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, basin.front, source="placed")
             fixtures.append(f)
             continue
@@ -596,6 +676,27 @@ def _seed(name: str) -> int:
 
 
 # -- building ----------------------------------------------------------------------------------
+def add_bin(sb: SceneBuilder, f: Fixture, wall: float = 0.02) -> int:
+    """An open-topped container (garbage can, hamper, basin): a floor slab up to its surface
+    and four thin walls, so what lies inside shows from above."""
+    lo, hi = f.lo, f.hi
+    s_y = f.surf_lo[1] if f.surf_lo is not None else lo[1] + wall
+    s_y = min(max(s_y, lo[1] + 0.005), hi[1] - 0.005)
+    surf = (np.array([lo[0] + wall, s_y, lo[2] + wall], np.float32),
+            np.array([hi[0] - wall, s_y, hi[2] - wall], np.float32))
+    if f.surf_lo is not None:
+        surf = (np.array([f.surf_lo[0], s_y, f.surf_lo[2]], np.float32),
+                np.array([f.surf_hi[0], s_y, f.surf_hi[2]], np.float32))
+    i = sb.add_object(f.type, lo, hi, object_id=f.object_id, surface=surf)
+    sb.add_box(i, lo, [hi[0], s_y, hi[2]])
+    w = np.minimum(wall, (hi - lo) / 4)
+    sb.add_box(i, [lo[0], s_y, lo[2]], [lo[0] + w[0], hi[1], hi[2]], shade=0.9)
+    sb.add_box(i, [hi[0] - w[0], s_y, lo[2]], [hi[0], hi[1], hi[2]], shade=0.9)
+    sb.add_box(i, [lo[0], s_y, lo[2]], [hi[0], hi[1], lo[2] + w[2]], shade=0.9)
+    sb.add_box(i, [lo[0], s_y, hi[2] - w[2]], [hi[0], hi[1], hi[2]], shade=0.9)
+    return i
+
+
 def add_plan(sb: SceneBuilder, plan: PlanModel) -> dict[str, int]:
     """Add the floor plan's shell and fixtures to a builder; returns objectId -> index."""
     lo, hi = plan.extent
@@ -616,9 +717,13 @@ def add_plan(sb: SceneBuilder, plan: PlanModel) -> dict[str, int]:
             i = add_openable(sb, f.type, f.lo, f.hi, f.front, object_id=f.object_id)
             if f.surf_lo is not None:
                 sb.objs[i].surf_lo, sb.objs[i].surf_hi = f.surf_lo.copy(), f.surf_hi.copy()
+        elif f.type in BINS:
+            i = add_bin(sb, f)
         else:
             surface = None if f.surf_lo is None else (f.surf_lo, f.surf_hi)
-            i = sb.add_block(f.type, f.lo, f.hi, object_id=f.object_id, surface=surface)
+            i = sb.add_object(f.type, f.lo, f.hi, object_id=f.object_id, surface=surface)
+            for lo, hi in f.boxes():
+                sb.add_box(i, lo, hi)
         index[f.object_id] = i
     basins = [(i, f) for f in plan.fixtures for i in [index[f.object_id]]
               if f.type in ("SinkBasin", "BathtubBasin")]

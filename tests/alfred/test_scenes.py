@@ -1,0 +1,111 @@
+import numpy as np
+import pytest
+
+from escape_jax import categories as cat
+from escape_jax.alfred import scenes, sizes
+from escape_jax.alfred.data import load_layout
+from escape_jax.config import SimConfig
+from escape_jax.sim.state import cell_of
+
+
+@pytest.mark.parametrize("which", ["kitchen", "bedroom"])
+def test_reachable_cells_are_navigable_and_walls_are_not(which, request):
+    trajs, scene, info, cfg = request.getfixturevalue(which)
+    nav = np.asarray(scene.nav)
+    for x, z in load_layout(info.name)["layout"]:
+        ix, iz = np.asarray(cell_of(scene, np.array([x, z], np.float32)))
+        assert nav[ix, iz], (x, z)
+    plan = info.extra["plan"]
+    assert plan.walls, "a room has walls"
+    cells = np.array(sorted(plan.nav), np.float32) * scenes.CELL
+    for lo, hi in plan.walls:      # no wall stands on a navigable cell
+        inside = ((cells[:, 0] > lo[0]) & (cells[:, 0] < hi[0])
+                  & (cells[:, 1] > lo[2]) & (cells[:, 1] < hi[2]))
+        assert not inside.any()
+    # outside the room's cells nothing is navigable
+    assert nav.sum() == len(plan.nav)
+
+
+def test_every_expert_pose_is_navigable(kitchen):
+    trajs, scene, info, cfg = kitchen
+    nav = np.asarray(scene.nav)
+    for t in trajs:
+        for x, z, _, _ in sizes.expert_poses(t):
+            ix, iz = np.asarray(cell_of(scene, np.array([x, z], np.float32)))
+            assert nav[ix, iz]
+
+
+def test_fixtures_sit_at_their_objectid_positions(kitchen):
+    trajs, scene, info, cfg = kitchen
+    # every openable of the layout and every fixture the plans name is a scene object
+    for oid in load_layout(info.name)["openable"]:
+        assert any(scenes.same_place(oid, o) for o in info.object_ids if o.count("|") >= 3), oid
+    plan = info.extra["plan"]
+    for f in plan.fixtures:
+        if f.source == "placed":
+            continue
+        i = info.index_of(f.object_id)
+        lo = np.asarray(scene.obj_pos0[i]) - np.asarray(scene.obj_half[i]) * [1, 0, 1]
+        hi = np.asarray(scene.obj_pos0[i]) + np.asarray(scene.obj_half[i]) * [1, 2, 1]
+        p = sizes.id_pos(f.object_id)
+        # the box is near its pivot (the pivot may sit on its rim or above it, as for a basin)
+        gap = np.maximum(np.maximum(lo - p, p - hi), 0)
+        assert np.linalg.norm(gap) < 0.6, (f.object_id, lo, hi)
+        assert info.types[i] == f.type
+        assert scene.obj_type[i] == cat.TYPE_ID[f.type]
+
+
+def test_fixtures_keep_clear_of_navigable_cells(bedroom):
+    trajs, scene, info, cfg = bedroom
+    plan = info.extra["plan"]
+    cells = np.array(sorted(plan.nav), np.float32) * scenes.CELL
+    for f in plan.fixtures:
+        if f.lo[1] > plan.floor_y + 1.7:
+            continue
+        inside = ((cells[:, 0] > f.lo[0] + 0.01) & (cells[:, 0] < f.hi[0] - 0.01)
+                  & (cells[:, 1] > f.lo[2] + 0.01) & (cells[:, 1] < f.hi[2] - 0.01))
+        assert not inside.any(), f.object_id
+
+
+def test_every_object_type_of_the_floor_plan_is_present(kitchen, valid_seen):
+    trajs, scene, info, cfg = kitchen
+    present = {t for t in info.types if t}
+    moved = {p["objectName"].rsplit("_", 1)[0] for t in trajs for p in t["scene"]["object_poses"]}
+    for typ in load_layout(info.name)["objects"]:
+        assert typ in present or typ in moved, typ
+
+
+def test_plan_round_trips_through_json(bedroom):
+    trajs, scene, info, cfg = bedroom
+    plan = info.extra["plan"]
+    again = scenes.PlanModel.from_json(plan.to_json())
+    s2, _ = scenes.build_plan_scene(again, cfg)
+    np.testing.assert_allclose(np.asarray(s2.box_lo), np.asarray(scene.box_lo), atol=1e-3)
+    assert again.nav == plan.nav
+
+
+def test_build_is_deterministic(bedroom):
+    trajs, scene, info, cfg = bedroom
+    s2, i2 = scenes.build_scene(info.name, trajs, cfg=cfg)
+    assert i2.object_ids == info.object_ids
+    for a, b in zip(np.asarray(s2.box_lo), np.asarray(scene.box_lo)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(np.asarray(s2.box_color), np.asarray(scene.box_color))
+
+
+def test_capacity_and_missing_layout_errors(bedroom):
+    trajs, scene, info, cfg = bedroom
+    plan = info.extra["plan"]
+    with pytest.raises(ValueError, match="alfred_config"):
+        scenes.build_plan_scene(plan, SimConfig.tiny(max_objects=8))
+    fake = [dict(trajs[0], scene=dict(trajs[0]["scene"], floor_plan="FloorPlan10"))]
+    with pytest.raises(FileNotFoundError, match="FloorPlan10"):
+        scenes.build_scene("FloorPlan10", fake, cfg=cfg)
+    with pytest.raises(ValueError, match="no trajectory"):
+        scenes.build_scene("FloorPlan24", trajs, cfg=cfg)
+
+
+def test_coordinate_ids_decode():
+    assert scenes._coord_id(["DeskLamp", [11.04, 11.04, -13.28, -13.28, 3.56, 3.56]]) == \
+        "DeskLamp|+02.76|+00.89|-03.32"
+    assert scenes._coord_id(["SinkBasin", [-4, -4, 8, 8, 3.6, 3.6]]) == "Sink|-01.00|+00.90|+02.00|SinkBasin"
