@@ -77,7 +77,8 @@ ARCHS = {"resnet18": (BasicBlock, (2, 2, 2, 2)), "resnet50": (Bottleneck, (3, 4,
 
 
 class ResNet(nn.Module):
-    """Returns the stage 2, 3, 4 outputs (strides 8, 16, 32) of a [H, W, 3] or [B, H, W, 3]."""
+    """Returns the stage 2, 3, 4 outputs (strides 8, 16, 32) of a [B, H, W, 3] batch (the
+    batch axis is required: GroupNorm normalises everything but axis 0)."""
 
     arch: str = "resnet18"
     width: int = 64

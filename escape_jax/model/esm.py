@@ -67,10 +67,13 @@ class EpisodicSpatialMemory(nn.Module):
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N]).
         """
-        _, levels = self.backbone(x)
+        # conv stacks get a batch axis of 1: flax GroupNorm treats axis 0 as the batch
+        _, levels = self.backbone(x[None])
+        feat2d = self.pixel_head(levels)[0]
+        levels = [f[0] for f in levels]
         hit = jnp.any(valid, -1)
         mem = self.encoder(self.queries, prev, levels, uv, hit, deterministic)
-        return mem, self.map_head(mem), self.pixel_head(levels), hit
+        return mem, self.map_head(mem), feat2d, hit
 
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)

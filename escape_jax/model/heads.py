@@ -38,11 +38,11 @@ class PixelHead(nn.Module):
 
     @nn.compact
     def __call__(self, levels):
-        """levels [f32[H_l, W_l, C]] (strides 8, 16, 32) -> f32[H_0, W_0, mask_dim]."""
+        """levels [f32[B, H_l, W_l, C]] (strides 8, 16, 32) -> f32[B, H_0, W_0, mask_dim]."""
         d = self.cfg.mask_dim
         top = levels[-1]
         for f in reversed(levels[:-1]):
-            top = f + upsample(top, f.shape[:2])
+            top = f + jax.vmap(upsample, in_axes=(0, None))(top, f.shape[1:3])
         y = nn.Conv(d, (3, 3), padding=((1, 1), (1, 1)), use_bias=False, name="conv1")(top)
         y = nn.relu(norm(d, "norm1")(y))
         return nn.Conv(d, (1, 1), name="conv2")(y)
