@@ -173,9 +173,7 @@ class TrajectoryDataset:
         from escape_jax.sim.render import render_state
 
         render = jax.jit(jax.vmap(lambda s: render_state(s, cfg)))
-        usable = [i for i, e in enumerate(self.entries) if e["length"] + 1 >= length]
-        if not usable:
-            raise ValueError(f"no trajectory has {length} frames")
+        usable = self.usable(length)
         rng = np.random.default_rng(seed)
         epoch = 0
         while epochs is None or epoch < epochs:
@@ -186,11 +184,19 @@ class TrajectoryDataset:
                     rec = self[int(i)]
                     t0 = int(rng.integers(0, rec.length + 2 - length))
                     items.append((rec, t0))
-                yield self._window(items, length, grid, render)
+                yield self.window_arrays(items, length, grid, render)
             epoch += 1
 
+    def usable(self, length: int) -> np.ndarray:
+        """Indices of the trajectories with at least `length` frames."""
+        idx = np.array([i for i, e in enumerate(self.entries) if e["length"] + 1 >= length], int)
+        if not len(idx):
+            raise ValueError(f"no trajectory in {self.root} has {length} frames")
+        return idx
+
     @staticmethod
-    def _window(items, length, grid, render) -> dict:
+    def window_arrays(items, length, grid, render) -> dict:
+        """Arrays of windows [(record, first frame), ...], frames rendered by `render`."""
         states, poses, maps, mons, subs = [], [], [], [], []
         for rec, t0 in items:
             start = rec.dynamic["agent_xz"][0]

@@ -1,0 +1,85 @@
+"""Training configurations with named presets (frozen, JSON-serialisable into checkpoints)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from escape_jax.config import with_overrides
+
+
+@dataclasses.dataclass(frozen=True)
+class PerceptionTrainConfig:
+    """Joint objective L = L_map + lambda * L_img (paper section 3.2), AdamW + warm-up + cosine."""
+
+    mapping: str = "cpu"          # MappingConfig preset
+    batch: int = 4                # episodes per step (vmapped; sharded over devices)
+    window: int = 4               # consecutive frames per episode (lax.scan)
+    steps: int = 2000
+    lr: float = 2e-4              # the paper's learning rate
+    warmup: int = 100
+    weight_decay: float = 0.01
+    clip: float = 1.0
+    lambda_img: float = 1.0       # the paper's lambda
+    pos_weight: float = 4.0       # up-weights the rare positive map cells in the BCE
+    classes_per_frame: int = 6    # grounding targets per frame (present classes first)
+    checkpoint_every: int = 200
+    log_every: int = 10
+    seed: int = 0
+
+    @classmethod
+    def tiny(cls, **kw):
+        return with_overrides(cls(mapping="tiny", batch=2, window=2, steps=4, warmup=1,
+                                  checkpoint_every=2, log_every=1, classes_per_frame=3), **kw)
+
+    @classmethod
+    def cpu(cls, **kw):
+        return with_overrides(cls(), **kw)
+
+    @classmethod
+    def paper(cls, **kw):
+        # 25 epochs at batch 64 and lr 2e-4 on 8 GPUs in the paper; the step count here is
+        # the equivalent for ~330k frames with 4-frame windows.
+        return with_overrides(cls(mapping="paper", batch=64, window=4, steps=32_000,
+                                  warmup=1000, checkpoint_every=1000), **kw)
+
+
+@dataclasses.dataclass(frozen=True)
+class MonitorTrainConfig:
+    """The reactive local monitor: ResNet over RGB + a local map crop -> 87 manipulable logits."""
+
+    width: int = 16               # ResNet stem width
+    image_size: int = 96
+    crop: int = 16                # cells of the predicted map around the agent
+    batch: int = 32
+    steps: int = 1500
+    lr: float = 5e-4
+    warmup: int = 50
+    weight_decay: float = 0.01
+    clip: float = 1.0
+    checkpoint_every: int = 250
+    log_every: int = 10
+    seed: int = 0
+
+    @classmethod
+    def tiny(cls, **kw):
+        return with_overrides(cls(width=8, image_size=32, crop=8, batch=4, steps=4, warmup=1,
+                                  checkpoint_every=2, log_every=1), **kw)
+
+    @classmethod
+    def cpu(cls, **kw):
+        return with_overrides(cls(), **kw)
+
+    @classmethod
+    def paper(cls, **kw):
+        # ResNet-50 class width, 40 epochs, batch 128, lr 5e-5 (paper appendix)
+        return with_overrides(cls(width=64, image_size=300, crop=24, batch=128, steps=100_000,
+                                  lr=5e-5, warmup=1000, checkpoint_every=2000), **kw)
+
+
+PRESETS = {"tiny": "tiny", "cpu": "cpu", "paper": "paper"}
+
+
+def preset(cls, name: str, **kw):
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; known: {sorted(PRESETS)}")
+    return getattr(cls, name)(**kw)

@@ -1,0 +1,209 @@
+"""Train ESCAPE's perception: the mapping step scanned over windows of expert frames.
+
+L = L_map + lambda * L_img (paper section 3.2): binary cross-entropy of the 87-class map logits
+against the cumulative map label at every step, and of the grounding masks (memory-pooled class
+queries scored against 2D features) against the true class masks of the frame.
+
+One jitted `train_step(state, batch) -> (state, metrics)`: `vmap` over the batch's episodes,
+`lax.scan` over each window's frames. Batches are a pure function of (seed, step), so a resumed
+run sees exactly the data an uninterrupted one would; the batch axis is sharded over all devices
+(`jax.sharding`, a 1-D mesh named "batch") and parameters are replicated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+from jax.sharding import NamedSharding, PartitionSpec as P
+
+from escape_jax import categories as cat
+from escape_jax import mapping
+from escape_jax.config import SimConfig
+from escape_jax.model.config import MappingConfig
+from escape_jax.progress import Progress
+from escape_jax.train.checkpoint import Checkpointer
+from escape_jax.train.config import PerceptionTrainConfig
+from escape_jax.train.dataset import TrajectoryDataset
+from escape_jax.train.logs import MetricsLog, plot_curves
+from escape_jax.train.optim import make_optimizer
+
+
+@struct.dataclass
+class TrainState:
+    step: jax.Array
+    params: Any
+    opt_state: Any
+
+
+def weighted_bce(logits, labels, pos_weight: float):
+    """Mean BCE with the positive term scaled by `pos_weight`."""
+    labels = labels.astype(logits.dtype)
+    logp = jax.nn.log_sigmoid(logits)
+    log1mp = jax.nn.log_sigmoid(-logits)
+    return -jnp.mean(pos_weight * labels * logp + (1.0 - labels) * log1mp)
+
+
+def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep: dict, rng):
+    """(L_map, L_img) averaged over the frames of one window."""
+    mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
+
+    def body(mem, xs):
+        rgb, pose, map_label, semantic, classes, t = xs
+        key = None if rng is None else jax.random.fold_in(rng, t)
+        mem, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=rgb, pose=pose), key)
+        l_map = weighted_bce(out.map_logits, map_label, tcfg.pos_weight)
+        masks = mapping.grounding(params, mem, out, classes, size=semantic.shape[0])
+        target = semantic[None] == classes[:, None, None]
+        l_img = weighted_bce(masks, target, 1.0)
+        return mem, (l_map, l_img)
+
+    t = jnp.arange(ep["rgb"].shape[0])
+    _, (l_map, l_img) = jax.lax.scan(
+        body, mem, (ep["rgb"], ep["pose"], ep["map_label"], ep["semantic"], ep["classes"], t))
+    return l_map.mean(), l_img.mean()
+
+
+def make_train_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx):
+    def loss_fn(params, batch, rng):
+        keys = jax.random.split(rng, batch["rgb"].shape[0])
+        l_map, l_img = jax.vmap(lambda ep, k: episode_losses(params, mcfg, tcfg, ep, k))(batch, keys)
+        l_map, l_img = l_map.mean(), l_img.mean()
+        return l_map + tcfg.lambda_img * l_img, (l_map, l_img)
+
+    def train_step(state: TrainState, batch: dict):
+        rng = jax.random.fold_in(jax.random.key(tcfg.seed), state.step)
+        (loss, (l_map, l_img)), grads = jax.value_and_grad(loss_fn, has_aux=True)(
+            state.params, batch, rng)
+        updates, opt_state = tx.update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        metrics = {"loss": loss, "l_map": l_map, "l_img": l_img,
+                   "grad_norm": optax.tree.norm(grads)}
+        return TrainState(step=state.step + 1, params=params, opt_state=opt_state), metrics
+
+    return train_step
+
+
+def pick_classes(semantic: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """i32[k] grounding targets of a frame: the classes present (largest first), then others."""
+    ids, counts = np.unique(semantic, return_counts=True)
+    present = [int(i) for i in ids[np.argsort(-counts)] if i != cat.OTHER_CLASS][:k]
+    rest = np.setdiff1d(np.arange(cat.NUM_CLASSES), present)
+    fill = rng.choice(rest, size=k - len(present), replace=False) if k > len(present) else []
+    return np.asarray(present + list(fill), np.int32)
+
+
+def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim: SimConfig,
+             mcfg: MappingConfig, render) -> dict:
+    """The training batch of `step`: a pure function of (seed, step)."""
+    rng = np.random.default_rng([tcfg.seed, step])
+    usable = ds.usable(tcfg.window)
+    picks = rng.choice(len(usable), size=tcfg.batch, replace=len(usable) < tcfg.batch)
+    items = []
+    for p in picks:
+        rec = ds[int(usable[p])]
+        t0 = int(rng.integers(0, rec.length + 2 - tcfg.window))
+        items.append((rec, t0))
+    w = ds.window_arrays(items, tcfg.window, mcfg.grid_size, render)
+    classes = np.stack([[pick_classes(s, tcfg.classes_per_frame, rng) for s in ep]
+                        for ep in w["semantic"]])
+    return {"rgb": w["rgb"], "pose": w["pose"], "map_label": w["map_label"],
+            "semantic": w["semantic"], "classes": classes}
+
+
+@functools.lru_cache(maxsize=8)
+def compiled_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig):
+    """(jitted train_step, optimiser) for a configuration, compiled once per process."""
+    tx = make_optimizer(tcfg.lr, tcfg.steps, tcfg.warmup, tcfg.weight_decay, tcfg.clip)
+    return jax.jit(make_train_step(mcfg, tcfg, tx), donate_argnums=(0,)), tx
+
+
+@functools.lru_cache(maxsize=8)
+def batched_renderer(sim: SimConfig):
+    """The jitted, vmapped renderer for a simulator config, compiled once per process."""
+    from escape_jax.sim.render import render_state
+
+    return jax.jit(jax.vmap(lambda s: render_state(s, sim)))
+
+
+def data_sharding(num_devices: int | None = None):
+    """Shard the leading (batch) axis over the first `num_devices` devices (default: all);
+    replicate everything else."""
+    devices = jax.devices()[: num_devices or jax.device_count()]
+    mesh = jax.sharding.Mesh(np.asarray(devices), ("batch",),
+                             axis_types=(jax.sharding.AxisType.Auto,))
+    return NamedSharding(mesh, P("batch")), NamedSharding(mesh, P())
+
+
+def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainState:
+    params = mapping.init_params(tcfg.seed, mcfg)
+    return TrainState(step=jnp.int32(0), params=params, opt_state=tx.init(params))
+
+
+def run_meta(tcfg, mcfg, data: str) -> dict:
+    return {"kind": "perception", "train": dataclasses.asdict(tcfg),
+            "mapping": dataclasses.asdict(mcfg), "data": str(data)}
+
+
+def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
+          resume: bool = False, stop_after: int | None = None, mcfg: MappingConfig | None = None,
+          quiet: bool = False, num_devices: int | None = None) -> TrainState:
+    """Train (or resume) in `workdir`; `stop_after` ends the run early (tests of resuming).
+
+    The batch is sharded over `num_devices` devices (default: all of them).
+    """
+    mcfg = mcfg or MappingConfig.preset(tcfg.mapping)
+    ds = TrajectoryDataset(data)
+    sim = SimConfig.default(resolution=mcfg.image_size)
+    render = batched_renderer(sim)
+    step_fn, tx = compiled_step(mcfg, tcfg)
+    shard, repl = data_sharding(num_devices)
+    n_dev = shard.mesh.size
+    if tcfg.batch % n_dev:
+        raise ValueError(f"batch {tcfg.batch} is not divisible by {n_dev} devices")
+    state = init_state(mcfg, tcfg, tx)
+    meta = run_meta(tcfg, mcfg, data)
+    ckpt = Checkpointer(workdir)
+    log = MetricsLog(workdir)
+    if resume and ckpt.latest_step() is not None:
+        state, _, _ = ckpt.restore_latest(state, meta)
+    elif not resume and ckpt.latest_step() is not None:
+        raise ValueError(f"{workdir} already holds checkpoints; pass --resume or use a new workdir")
+    state = jax.device_put(state, repl)
+    start = int(state.step)
+    end = tcfg.steps if stop_after is None else min(tcfg.steps, stop_after)
+    frames = tcfg.batch * tcfg.window
+    with Progress(end - start, "perception", stream=None if not quiet else _Null()) as bar:
+        for step in range(start, end):
+            t0 = time.perf_counter()
+            batch = jax.device_put(batch_at(ds, step, tcfg, sim, mcfg, render), shard)
+            state, m = step_fn(state, batch)
+            if (step + 1) % tcfg.log_every == 0 or step + 1 == end:
+                m = {k: float(v) for k, v in m.items()}
+                fps = frames / (time.perf_counter() - t0)
+                log.write(step=step + 1, frames_per_s=fps, **m)
+                bar.update(0, loss=m["loss"], fps=fps)
+            bar.update(1)
+            if (step + 1) % tcfg.checkpoint_every == 0 or step + 1 == end:
+                ckpt.save(step + 1, state, meta)
+    ckpt.close()
+    rows = log.read()
+    if rows:
+        plot_curves(rows, ["loss", "l_map", "l_img"], Path(workdir) / "loss.png")
+    return state
+
+
+class _Null:
+    def write(self, *_):
+        pass
+
+    def flush(self):
+        pass

@@ -1,0 +1,49 @@
+import jax
+import numpy as np
+import pytest
+
+from escape_jax.train.checkpoint import CheckpointError
+from escape_jax.train.config import PerceptionTrainConfig
+from escape_jax.train.perception import train
+from tests.train.toydata import write_toy_dataset
+
+CFG = PerceptionTrainConfig.tiny(steps=4, checkpoint_every=2)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return write_toy_dataset(tmp_path_factory.mktemp("toy"))
+
+
+@pytest.fixture(scope="module")
+def runs(data, tmp_path_factory):
+    """An uninterrupted run and one stopped midway then resumed (one compile for both)."""
+    root = tmp_path_factory.mktemp("runs")
+    full = train(CFG, data, root / "full", quiet=True)
+    train(CFG, data, root / "split", stop_after=2, quiet=True)
+    resumed = train(CFG, data, root / "split", resume=True, quiet=True)
+    return root, full, resumed
+
+
+def test_resume_is_bit_for_bit(runs):
+    root, full, resumed = runs
+    assert int(resumed.step) == 4
+    for a, b in zip(jax.tree.leaves(full.params), jax.tree.leaves(resumed.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert (root / "full" / "loss.png").exists()
+    rows = (root / "full" / "metrics.jsonl").read_text().splitlines()
+    assert len(rows) == 4 and '"frames_per_s"' in rows[0]
+
+
+def test_mismatched_or_existing_or_corrupt_checkpoints(runs, data):
+    root, _, _ = runs
+    with pytest.raises(CheckpointError, match="lr"):
+        train(PerceptionTrainConfig.tiny(steps=4, checkpoint_every=2, lr=1e-3), data,
+              root / "full", resume=True, quiet=True)
+    with pytest.raises(ValueError, match="already holds checkpoints"):
+        train(CFG, data, root / "full", quiet=True)
+    for f in (root / "split" / "checkpoints" / "4" / "state").rglob("*"):
+        if f.is_file() and f.stat().st_size > 64:
+            f.write_bytes(b"garbage" * 10)
+    with pytest.raises(CheckpointError, match="cannot read checkpoint"):
+        train(CFG, data, root / "split", resume=True, quiet=True)

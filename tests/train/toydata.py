@@ -1,0 +1,23 @@
+"""A few short toy-kitchen trajectories recorded at the tiny presets' sizes (32 px, 16x16 grid)."""
+
+from escape_jax import categories as cat
+from escape_jax.config import SimConfig
+from escape_jax.sim import actions as A
+from escape_jax.sim.env import Env
+from escape_jax.train.dataset import record_trajectory, write_records
+from tests.sim.helpers import kitchen_state
+
+SIM = SimConfig.tiny(resolution=32)
+
+
+def write_toy_dataset(root, n: int = 2):
+    env = Env(SIM)
+    pick = (A.PICKUP, cat.CLASS_ID["Apple"])
+    recs = []
+    for i in range(n):
+        st, _, o = kitchen_state(xz=(0.75 + 0.25 * i, 1.5), yaw=0, horizon=30)
+        steps = [(A.MOVE, -1, *pick), (A.ROT_L, -1, *pick), (A.ROT_R, -1, *pick),
+                 (A.MOVE, -1, *pick), (A.PICKUP, o["apple"], *pick)]
+        recs.append(record_trajectory(env, st, steps, {"source": "toy", "i": i}, grid=16))
+    write_records(root, recs)
+    return root
