@@ -25,7 +25,11 @@ from escape_jax.expert import nav as navlib
 from escape_jax.sim.viewpoints import YAWS, horizons, pose_views
 
 _TB = cat.type_tables()
-RENDER_CHECKS = 24          # confirmed-by-render candidates tried per pose search
+RENDER_CHECKS = 24          # confirmed-by-render candidates tried per pass of a pose search
+WALK_HORIZON = 45           # ALFRED's expert moves looking 45 degrees down (89% of its steps)
+CENTRE_WEIGHT = 1.0         # cost per 15 degrees between a pose's horizon and the target's
+REACH = 1.0                 # metres from a target's centre the expert prefers to stand within
+                            # (ALFRED's expert interacts at a median 0.8 m, 90% within 1.25 m)
 
 
 class ExpertError(RuntimeError):
@@ -78,7 +82,8 @@ def as_goal(task) -> Goal:
 
 
 class _Expert:
-    def __init__(self, env, state, frame=None):
+    def __init__(self, env, state, frame=None, reach=REACH, walk_horizon=WALK_HORIZON,
+                 centre_weight=CENTRE_WEIGHT):
         self.env, self.cfg = env, env.cfg
         self.state = state
         self.frame = env.render(state) if frame is None else frame
@@ -95,6 +100,10 @@ class _Expert:
         self.slice_of = np.asarray(sc.slice_of)
         self.basin_of = np.asarray(sc.basin_of)
         self.hs = horizons(self.cfg)
+        self.reach = reach
+        self.walk_horizon = walk_horizon
+        self.centre_weight = centre_weight
+        self.shell = [cat.TYPE_ID[t] for t in cat.SHELL_TYPES]
         self.min_px = max(1, int(round(10 * (self.cfg.resolution / 300) ** 2)))
 
     # -- state access ------------------------------------------------------------------------
@@ -158,26 +167,88 @@ class _Expert:
         return np.linalg.norm(cam - np.clip(cam, lo, hi)) <= self.cfg.visibility_distance
 
     # -- finding poses ---------------------------------------------------------------------------
-    def find_pose(self, reqs):
-        """Cheapest (ix, iz, r, horizon) from which every (object, state) in `reqs` is seen.
+    def occluders(self, state, exclude):
+        """Boxes shown in `state` (shell and the `exclude` objects left out), for line of sight."""
+        from escape_jax.sim.state import primitives
+        pr = primitives(state)
+        owner = np.asarray(pr.obj)
+        keep = np.asarray(pr.shown) & ~np.isin(owner, list(exclude)) & ~np.isin(
+            self.types[owner], self.shell)
+        return np.asarray(pr.lo)[keep], np.asarray(pr.hi)[keep]
 
-        Geometry ranks the poses; renders confirm them (occlusion), cheapest first.
-        """
+    def _ancestors(self, state, o):
+        out, p = [o], int(state.obj_parent[o])
+        for _ in range(3):
+            if p < 0:
+                break
+            out.append(p)
+            p = int(state.obj_parent[p])
+        return out
+
+    def _views(self, reqs, margin, occlude, close):
+        ok = np.ones((len(self.cells), 4, len(self.hs)), bool)
+        for o, st in reqs:
+            lo, hi = self.box(st, o)
+            occ = self.occluders(st, self._ancestors(st, o)) if occlude else None
+            ok &= pose_views(self.xz, lo, hi, self.cfg, floor_y=self.floor_y, margin=margin,
+                             occluders=occ)
+            if close:
+                c = (lo + hi) / 2
+                ok &= (np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2]) <= self.reach)[:, None, None]
+        return ok
+
+    def _costs(self, reqs=()):
+        """f64[N,4,H] steps to each pose, prev: walking happens at WALK_HORIZON (ALFRED's
+        expert looks down to 45 to move and then to the target), and a horizon off the one
+        that centres the first target costs CENTRE_WEIGHT per 15 degrees."""
         ix, iz, r, h0 = self.pose()
         dist, prev = navlib.bfs(self.nav, (ix, iz, r))
         d = dist[self.cells[:, 0], self.cells[:, 1], :].astype(np.float64)     # [N,4]
         d[d < 0] = np.inf
-        cost = d[:, :, None] + np.abs(self.hs - h0)[None, None, :] / 15.0       # [N,4,H]
-        for margin, strict in ((0.85, True), (1.0, True), (1.0, False)):
-            ok = np.ones(cost.shape, bool)
-            for o, st in reqs:
-                lo, hi = self.box(st, o)
-                ok &= pose_views(self.xz, lo, hi, self.cfg, floor_y=self.floor_y, margin=margin)
-            c = np.where(ok, cost, np.inf).ravel()
+        look_here = np.abs(self.hs - h0) / 15.0
+        if self.walk_horizon is None:
+            walk_look = look_here
+        else:
+            walk_look = (abs(h0 - self.walk_horizon) + np.abs(self.hs - self.walk_horizon)) / 15.0
+        cost = np.where((d == 0)[:, :, None], look_here[None, None, :],
+                        d[:, :, None] + walk_look[None, None, :])
+        if reqs and self.centre_weight:
+            o, st = reqs[-1]
+            lo, hi = self.box(st, o)
+            c = (lo + hi) / 2
+            flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])
+            down = np.degrees(np.arctan2(self.floor_y + self.cfg.camera_height - c[1], flat))
+            cost = cost + self.centre_weight * np.abs(self.hs[None, :] - down[:, None])[:, None, :] / 15.0
+            # and facing it: the bearing off the view axis, per 15 degrees
+            bearing = np.degrees(np.arctan2(c[0] - self.xz[:, 0], c[2] - self.xz[:, 1]))
+            off = np.abs((bearing[:, None] - YAWS[None, :] + 180) % 360 - 180)      # [N,4]
+            cost = cost + self.centre_weight * off[:, :, None] / 15.0
+        return cost, prev
+
+    # (sample margin, line of sight, strict pixel count, within reach), most wanted first
+    PASSES = ((0.85, True, True, True), (1.0, True, True, True), (0.85, True, True, False),
+              (1.0, False, True, False), (1.0, False, False, False))
+
+    def find_pose(self, reqs):
+        """Cheapest (ix, iz, r, horizon) from which every (object, state) in `reqs` is seen,
+        preferring poses within `reach` of the targets (as ALFRED's expert stands).
+
+        Geometry ranks the poses; renders confirm them (the converted scenes are approximate),
+        cheapest first.
+        """
+        cost, prev = self._costs(reqs)
+        tried = set()
+        for margin, occlude, strict, close in self.PASSES:
+            c = np.where(self._views(reqs, margin, occlude, close), cost, np.inf).ravel()
             order = np.argsort(c, kind="stable")
-            for flat in order[:RENDER_CHECKS]:
-                if not np.isfinite(c[flat]):
+            checks = 0
+            for flat in order:
+                if not np.isfinite(c[flat]) or checks >= RENDER_CHECKS:
                     break
+                if (flat, strict) in tried:
+                    continue
+                tried.add((flat, strict))
+                checks += 1
                 n, k, hh = np.unravel_index(flat, cost.shape)
                 if self._confirm(reqs, self.xz[n], int(YAWS[k]), int(self.hs[hh]), strict):
                     return (int(self.cells[n, 0]), int(self.cells[n, 1]), int(k),
@@ -195,66 +266,87 @@ class _Expert:
                 return False
         return True
 
-    def est_cost(self, o, state=None):
-        """Cheap geometric estimate of the steps to see `o` (no render); inf if never."""
-        st = self.state if state is None else state
-        ix, iz, r, h0 = self.pose()
-        dist, _ = navlib.bfs(self.nav, (ix, iz, r))
-        d = dist[self.cells[:, 0], self.cells[:, 1], :].astype(np.float64)
-        d[d < 0] = np.inf
-        lo, hi = self.box(st, o)
-        ok = pose_views(self.xz, lo, hi, self.cfg, floor_y=self.floor_y)
-        cost = d[:, :, None] + np.abs(self.hs - h0)[None, None, :] / 15.0
-        return float(np.min(np.where(ok, cost, np.inf)))
+    def est_cost(self, reqs, cost):
+        """Cheap geometric estimate (no render) of the steps to see `reqs`; inf if never."""
+        for margin, occlude, _, close in self.PASSES[::2]:
+            c = np.min(np.where(self._views(reqs, margin, occlude, close), cost, np.inf))
+            if np.isfinite(c):
+                return float(c)
+        return np.inf
 
-    def nearest(self, cands, state_fn=None):
+    def choose(self, cands, reqs_fn):
+        """(instance, found pose): the cheapest-looking candidate whose pose a render confirms."""
         if not cands:
             raise ExpertError("no candidate instance")
-        costs = [self.est_cost(o, state_fn(o) if state_fn else None) for o in cands]
-        return cands[int(np.argmin(costs))]
+        cost, _ = self._costs()
+        est = [self.est_cost(reqs_fn(o), cost) for o in cands]
+        last = None
+        for i in np.argsort(est, kind="stable"):
+            try:
+                return cands[i], self.find_pose(reqs_fn(cands[i]))
+            except ExpertError as e:
+                last = e
+        raise last
 
-    def goto(self, reqs):
-        """Walk to a pose that sees every requirement."""
-        (ix, iz, k, hor), prev = self.find_pose(reqs)
-        for a in navlib.path_to(prev, (ix, iz, k)):
+    def go(self, found):
+        (ix, iz, k, hor), prev = found
+        path = navlib.path_to(prev, (ix, iz, k))
+        if path and self.walk_horizon is not None:
+            for a in navlib.look_actions(int(self.arr("horizon")), self.walk_horizon):
+                self.step(a)
+        for a in path:
             self.step(a)
         for a in navlib.look_actions(int(self.arr("horizon")), hor):
             self.step(a)
+
+    def goto(self, reqs):
+        """Walk to a pose that sees every requirement."""
+        self.go(self.find_pose(reqs))
 
     def ensure_visible(self, o):
         if self.visible_px(self.frame, o) == 0 or not self.near(self.state, o):
             self.goto([(o, self.state)])
 
     # -- subgoals ------------------------------------------------------------------------------
-    def pickup(self, o):
+    def pickup_reqs(self, o):
         c = self.closed_ancestor(o)
+        return [(c, self.state), (o, self.with_open(c))] if c >= 0 else [(o, self.state)]
+
+    def put_reqs(self, r):
+        if _TB["openable"][self.types[r]] and not bool(self.arr("obj_open")[r]):
+            return [(r, self.state), (r, self.with_open(r))]
+        return [(r, self.state)]
+
+    def open_reqs(self, r):
+        return [(r, self.state), (r, self.with_open(r))]
+
+    def pickup(self, o, found=None):
+        c = self.closed_ancestor(o)
+        self.go(found or self.find_pose(self.pickup_reqs(o)))
         if c >= 0:
-            self.goto([(c, self.state), (o, self.with_open(c))])
             self.step("OpenObject", c)
             self.ensure_visible(o)
             self.step("PickupObject", o)
             self.ensure_visible(c)
             self.step("CloseObject", c)
         else:
-            self.goto([(o, self.state)])
             self.step("PickupObject", o)
 
-    def put(self, r):
-        openable = bool(_TB["openable"][self.types[r]])
-        if openable and not bool(self.arr("obj_open")[r]):
-            self.goto([(r, self.state), (r, self.with_open(r))])
+    def put(self, r, found=None):
+        closed = bool(_TB["openable"][self.types[r]]) and not bool(self.arr("obj_open")[r])
+        self.go(found or self.find_pose(self.put_reqs(r)))
+        if closed:
             self.step("OpenObject", r)
             self.ensure_visible(r)
             self.step("PutObject", r)
             self.ensure_visible(r)
             self.step("CloseObject", r)
         else:
-            self.goto([(r, self.state)])
             self.step("PutObject", r)
 
     def heat(self, o):
-        m = self.nearest(self.instances("Microwave"))
-        self.goto([(m, self.state), (m, self.with_open(m))])
+        m, found = self.choose(self.instances("Microwave"), self.open_reqs)
+        self.go(found)
         if not bool(self.arr("obj_open")[m]):
             self.step("OpenObject", m)
         self.ensure_visible(m)
@@ -271,8 +363,8 @@ class _Expert:
         self.step("CloseObject", m)
 
     def cool(self, o):
-        f = self.nearest(self.instances("Fridge"))
-        self.goto([(f, self.state), (f, self.with_open(f))])
+        f, found = self.choose(self.instances("Fridge"), self.open_reqs)
+        self.go(found)
         if not bool(self.arr("obj_open")[f]):
             self.step("OpenObject", f)
         self.ensure_visible(f)
@@ -285,39 +377,43 @@ class _Expert:
         self.step("CloseObject", f)
 
     def clean(self, o):
-        basins = [int(self.basin_of[f]) for f in self.instances("Faucet") if self.basin_of[f] >= 0]
-        basins = [b for b in basins if cat.SIM_TYPES[self.types[b]] == "SinkBasin"] or basins
-        b = self.nearest(sorted(set(basins)))
-        faucet = [f for f in self.instances("Faucet") if self.basin_of[f] == b][0]
-        self.goto([(b, self.state), (faucet, self.state)])
+        faucets = [f for f in self.instances("Faucet") if self.basin_of[f] >= 0]
+        sinks = [f for f in faucets if cat.SIM_TYPES[self.types[self.basin_of[f]]] == "SinkBasin"]
+        f, found = self.choose(sinks or faucets, lambda f: [(int(self.basin_of[f]), self.state),
+                                                            (f, self.state)])
+        b = int(self.basin_of[f])
+        self.go(found)
         self.step("PutObject", b)
-        self.ensure_visible(faucet)
-        if bool(self.arr("obj_on")[faucet]):
-            self.step("ToggleObjectOff", faucet)
-        self.step("ToggleObjectOn", faucet)
-        self.step("ToggleObjectOff", faucet)
+        self.ensure_visible(f)
+        if bool(self.arr("obj_on")[f]):
+            self.step("ToggleObjectOff", f)
+        self.step("ToggleObjectOn", f)
+        self.step("ToggleObjectOff", f)
         self.ensure_visible(o)
         self.step("PickupObject", o)
 
-    def slice_and_pick(self, whole):
-        """Pick a knife, slice `whole`, put the knife down, pick up one slice; returns it."""
-        knives = self.instances("Knife") + self.instances("ButterKnife")
-        k = self.nearest(knives)
-        self.pickup(k)
+    def slice_and_pick(self, wholes):
+        """Pick a knife, slice one of `wholes`, put the knife down, pick up a slice; returns it."""
+        k, found = self.choose(self.instances("Knife") + self.instances("ButterKnife"),
+                               self.pickup_reqs)
+        self.pickup(k, found)
+        whole, found = self.choose(wholes, self.pickup_reqs)
         c = self.closed_ancestor(whole)
+        self.go(found)
         if c >= 0:
-            self.goto([(c, self.state), (whole, self.with_open(c))])
             self.step("OpenObject", c)
             self.ensure_visible(whole)
-        else:
-            self.goto([(whole, self.state)])
         self.step("SliceObject", whole)
-        self.put(self._knife_spot(k))
+        self.put(*self._knife_spot(k))
         slices = [int(s) for s in np.flatnonzero(self.slice_of == whole)
                   if bool(self.arr("obj_active")[s])]
         px = [self.visible_px(self.frame, s) for s in slices]
-        piece = slices[int(np.argmax(px))] if max(px, default=0) > 0 else slices[0]
-        self.pickup(piece)
+        if max(px, default=0) > 0 and self.near(self.state, slices[int(np.argmax(px))]):
+            piece = slices[int(np.argmax(px))]
+            self.step("PickupObject", piece)
+        else:
+            piece, found = self.choose(slices, self.pickup_reqs)
+            self.pickup(piece, found)
         return piece
 
     def _knife_spot(self, knife):
@@ -330,7 +426,9 @@ class _Expert:
         if not ok:
             raise ExpertError("nowhere to put the knife down")
         seen = [r for r in ok if self.visible_px(self.frame, r) > 0 and self.near(self.state, r)]
-        return max(seen, key=lambda r: self.visible_px(self.frame, r)) if seen else self.nearest(ok)
+        if seen:
+            return max(seen, key=lambda r: self.visible_px(self.frame, r)), None
+        return self.choose(ok, self.put_reqs)
 
     def target(self, g: Goal, exclude=()):
         """Pick up (slicing first if needed) one instance of the task's object; return it."""
@@ -338,27 +436,37 @@ class _Expert:
             wholes = [o for o in self.instances(g.base_type) if not self.arr("obj_sliced")[o]]
             ready = [o for o in self.instances(g.object_type) if o not in exclude]
             if ready and not wholes:
-                o = self.nearest(ready)
-                self.pickup(o)
+                o, found = self.choose(ready, self.pickup_reqs)
+                self.pickup(o, found)
                 return o
-            return self.slice_and_pick(self.nearest(wholes))
-        o = self.nearest([o for o in self.instances(g.object_type) if o not in exclude])
-        self.pickup(o)
+            return self.slice_and_pick(wholes)
+        o, found = self.choose([o for o in self.instances(g.object_type) if o not in exclude],
+                               self.pickup_reqs)
+        self.pickup(o, found)
         return o
 
     def parent_for(self, g: Goal, kind=None):
+        """(receptacle, found pose) of the task's parent type that accepts type `kind`."""
         cands = self.instances(g.parent_type)
         if kind is not None:
             cands = [r for r in cands if _TB["can_contain"][self.types[r], kind]]
-        return self.nearest(cands)
+        return self.choose(cands, self.put_reqs)
 
 
-def solve(state, info, task, env, frame=None) -> ExpertResult:
-    """Solve `task` from `state` with `env`; returns the executed actions and the outcome."""
+def solve(state, info, task, env, frame=None, *, reach: float = REACH,
+          walk_horizon: int | None = WALK_HORIZON, centre_weight: float = CENTRE_WEIGHT
+          ) -> ExpertResult:
+    """Solve `task` from `state` with `env`; returns the executed actions and the outcome.
+
+    Style knobs (defaults imitate ALFRED's expert, whose episodes set L*): `reach`, the
+    preferred standing distance from targets (poses farther away are used only when no close
+    one sees the target); `walk_horizon`, the horizon to walk at (None: walk at any);
+    `centre_weight`, how much a horizon that centres the target is preferred. The shortest
+    plans come from reach=1.5, walk_horizon=None, centre_weight=0."""
     from escape_jax.sim.tasks import goal_conditions, visible_objects
 
     g = as_goal(task)
-    ex = _Expert(env, state, frame)
+    ex = _Expert(env, state, frame, reach, walk_horizon, centre_weight)
     error = ""
     try:
         t = g.task_type
@@ -367,23 +475,23 @@ def solve(state, info, task, env, frame=None) -> ExpertResult:
             raise ExpertError("the expert starts with an empty hand")
         if t == "look_at_obj_in_light":
             ex.target(g)
-            lamp = ex.nearest(ex.instances(g.toggle_type))
-            ex.goto([(lamp, ex.state)])
+            lamp, found = ex.choose(ex.instances(g.toggle_type), lambda o: [(o, ex.state)])
+            ex.go(found)
             if not bool(ex.arr("obj_on")[lamp]):
                 ex.step("ToggleObjectOn", lamp)
         elif t == "pick_two_obj_and_place":
             first = ex.target(g)
-            r = ex.parent_for(g, ex.types[first])
-            ex.put(r)
+            r, found = ex.parent_for(g, ex.types[first])
+            ex.put(r, found)
             ex.target(g, exclude=(first,))
             ex.put(r)
         elif t == "pick_and_place_with_movable_recep":
             o = ex.target(g)
-            m = ex.nearest([m for m in ex.instances(g.mrecep_type)
-                            if _TB["can_contain"][ex.types[m], ex.types[o]]])
-            ex.put(m)
+            m, found = ex.choose([m for m in ex.instances(g.mrecep_type)
+                                  if _TB["can_contain"][ex.types[m], ex.types[o]]], ex.put_reqs)
+            ex.put(m, found)
             ex.pickup(m)
-            ex.put(ex.parent_for(g, ex.types[m]))
+            ex.put(*ex.parent_for(g, ex.types[m]))
         else:
             o = ex.target(g)
             if t == "pick_heat_then_place_in_recep":
@@ -392,7 +500,7 @@ def solve(state, info, task, env, frame=None) -> ExpertResult:
                 ex.cool(o)
             elif t == "pick_clean_then_place_in_recep":
                 ex.clean(o)
-            ex.put(ex.parent_for(g, ex.types[o]))
+            ex.put(*ex.parent_for(g, ex.types[o]))
     except ExpertError as e:
         error = str(e)
     task_pt = task.to_task() if hasattr(task, "to_task") else (
