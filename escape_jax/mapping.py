@@ -24,7 +24,8 @@ import jax.numpy as jnp
 from flax import struct
 
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.esm import EpisodicSpatialMemory, cell_projection, normalise_frame
+from escape_jax.model.esm import (EpisodicSpatialMemory, camera_distance, cell_projection,
+                                  normalise_frame)
 from escape_jax.model.heads import upsample
 
 Params = Any
@@ -62,7 +63,7 @@ def observation(rgb, x, z, yaw, horizon) -> Observation:
 def _dummy_inputs(cfg: MappingConfig):
     s, n = cfg.image_size, cfg.num_cells
     uv, valid = cell_projection(cfg, jnp.zeros(4), jnp.zeros(2))
-    return jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim))
+    return jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n)
 
 
 def init_params(seed: int, cfg: MappingConfig) -> Params:
@@ -113,11 +114,14 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
     cfg = memory.cfg
     g = cfg.grid_size
     x = normalise_frame(obs.rgb, cfg.image_size)
-    uv, valid = cell_projection(cfg, obs.pose.astype(jnp.float32), memory.origin)
+    pose = obs.pose.astype(jnp.float32)
+    uv, valid = cell_projection(cfg, pose, memory.origin)
+    dist = camera_distance(cfg, pose, memory.origin)
     prev = memory.features.reshape(g * g, cfg.embed_dim)
     rngs = None if rng is None else {"dropout": rng}
     mem, logits, feat2d, hit = EpisodicSpatialMemory(cfg).apply(
-        params, x, uv, valid, prev, rng is None, rngs=rngs, method=EpisodicSpatialMemory.step)
+        params, x, uv, valid, prev, dist, rng is None, rngs=rngs,
+        method=EpisodicSpatialMemory.step)
     new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1)
     out = MappingOutputs(map_logits=logits.reshape(g, g, -1), feat2d=feat2d,
                          visible=hit.reshape(g, g))

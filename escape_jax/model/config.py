@@ -40,6 +40,8 @@ class MappingConfig:
     dropout: float = 0.1
     ome_points: int = 2            # sampling points per pillar anchor per level (BEVFormer: 2)
     mru_points: int = 4            # sampling points per memory slot (BEVFormer TSA: 4)
+    ome_capacity: float = 1.0      # fraction of cells OME attends for (the nearest visible
+                                   # ones); 1.0 = all cells, exact BEVFormer semantics
     # heads and grounding
     num_classes: int = 87
     mask_dim: int = 64             # width of the 2D object features and object queries
@@ -61,6 +63,8 @@ class MappingConfig:
                              f"{self.embed_dim}")
         if self.image_size < 32:
             raise ValueError(f"image_size must be >= 32 (stride-32 level), got {self.image_size}")
+        if not 0.0 < self.ome_capacity <= 1.0:
+            raise ValueError(f"ome_capacity must be in (0, 1], got {self.ome_capacity}")
         for name in ("grid_size", "n_ref", "num_layers", "ome_points", "mru_points", "width"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -73,6 +77,11 @@ class MappingConfig:
     @property
     def num_cells(self) -> int:
         return self.grid_size * self.grid_size
+
+    @property
+    def ome_slots(self) -> int:
+        """How many cells OME attends for per frame (static)."""
+        return max(1, min(self.num_cells, int(round(self.ome_capacity * self.num_cells))))
 
     def feature_shapes(self) -> tuple[tuple[int, int], ...]:
         """(H, W) of the stride 8, 16 and 32 levels for this input size (ceil division)."""
@@ -91,8 +100,12 @@ class MappingConfig:
 
     @classmethod
     def cpu(cls, **kw: Any) -> "MappingConfig":
-        """Trainable on two CPU cores: ResNet-18 at half width, 128 px, 100x100x64, 1 layer."""
-        return with_overrides(cls(), **kw)
+        """Trainable on two CPU cores: ResNet-18 at half width, 128 px, 100x100x64, 1 layer.
+
+        OME attends for the nearest 40% of cells: at most 32% are in view anywhere within 6 m
+        of the start (all yaws x horizons -30..60 on a 1 m lattice), so this is exact there.
+        """
+        return with_overrides(cls(ome_capacity=0.4), **kw)
 
     @classmethod
     def paper(cls, **kw: Any) -> "MappingConfig":
@@ -102,7 +115,7 @@ class MappingConfig:
         """
         return with_overrides(cls(image_size=300, backbone="resnet50", width=64,
                                   embed_dim=256, num_heads=8, num_layers=3, ffn_dim=512,
-                                  mask_dim=256), **kw)
+                                  mask_dim=256, ome_capacity=0.4), **kw)
 
     @classmethod
     def preset(cls, name: str, **kw: Any) -> "MappingConfig":

@@ -35,13 +35,13 @@ class EncoderLayer(nn.Module):
     cfg: MappingConfig
 
     @nn.compact
-    def __call__(self, q, prev, pos, levels, ref_uv, hit, deterministic: bool = True):
+    def __call__(self, q, prev, pos, levels, ref_uv, hit, sel=None, deterministic: bool = True):
         cfg = self.cfg
         if cfg.use_mru:
             q = nn.LayerNorm(LN_EPS, name="norm1")(q + MRU(cfg, name="mru")(q, prev, pos, deterministic))
         if cfg.use_ome:
             q = nn.LayerNorm(LN_EPS, name="norm2")(
-                q + OME(cfg, name="ome")(q, levels, ref_uv, hit, deterministic))
+                q + OME(cfg, name="ome")(q, levels, ref_uv, hit, sel, deterministic))
         return nn.LayerNorm(LN_EPS, name="norm3")(q + FFN(cfg, name="ffn")(q, deterministic))
 
 
@@ -65,9 +65,10 @@ class Encoder(nn.Module):
     cfg: MappingConfig
 
     @nn.compact
-    def __call__(self, q, prev, levels, ref_uv, hit, deterministic: bool = True) -> jax.Array:
+    def __call__(self, q, prev, levels, ref_uv, hit, sel=None,
+                 deterministic: bool = True) -> jax.Array:
         pos = PositionEmbedding(self.cfg, name="pos")()
         for i in range(self.cfg.num_layers):
-            q = EncoderLayer(self.cfg, name=f"layer{i}")(q, prev, pos, levels, ref_uv, hit,
+            q = EncoderLayer(self.cfg, name=f"layer{i}")(q, prev, pos, levels, ref_uv, hit, sel,
                                                          deterministic)
         return q

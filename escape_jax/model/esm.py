@@ -18,6 +18,7 @@ from escape_jax.model.config import MappingConfig
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
 from escape_jax.model.heads import MapHead, PixelHead
+from escape_jax.model.ome import select_cells
 
 
 def cell_projection(cfg: MappingConfig, pose, origin):
@@ -32,6 +33,12 @@ def cell_projection(cfg: MappingConfig, pose, origin):
     pts = geometry.pillar_points(cfg.grid_size, cfg.cell, origin, heights)
     uv, valid = geometry.project(pts.reshape(-1, cfg.n_ref, 3), proj, cfg.image_size)
     return uv, valid
+
+
+def camera_distance(cfg: MappingConfig, pose, origin):
+    """f32[N]: horizontal distance from the camera to every cell centre."""
+    xz = geometry.grid_centres(cfg.grid_size, cfg.cell, origin).reshape(-1, 2)
+    return jnp.linalg.norm(xz - pose[:2], axis=-1)
 
 
 def normalise_frame(rgb, size: int) -> jax.Array:
@@ -62,8 +69,9 @@ class EpisodicSpatialMemory(nn.Module):
         """f32[N, C]: M_{-1}, the learned memory queries (what MRU reads before any frame)."""
         return self.queries
 
-    def step(self, x, uv, valid, prev, deterministic: bool = True):
-        """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C].
+    def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True):
+        """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C];
+        dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1).
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N]).
         """
@@ -72,12 +80,15 @@ class EpisodicSpatialMemory(nn.Module):
         feat2d = self.pixel_head(levels)[0]
         levels = [f[0] for f in levels]
         hit = jnp.any(valid, -1)
-        mem = self.encoder(self.queries, prev, levels, uv, hit, deterministic)
+        sel = None
+        if self.cfg.ome_slots < self.cfg.num_cells:
+            sel = select_cells(hit, dist, self.cfg.ome_slots)
+        mem = self.encoder(self.queries, prev, levels, uv, hit, sel, deterministic)
         return mem, self.map_head(mem), feat2d, hit
 
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)
 
-    def init_all(self, x, uv, valid, prev):
-        mem, logits, feat2d, _ = self.step(x, uv, valid, prev)
+    def init_all(self, x, uv, valid, prev, dist):
+        mem, logits, feat2d, _ = self.step(x, uv, valid, prev, dist)
         return self.ground(mem, logits, feat2d, jnp.arange(self.cfg.num_classes))

@@ -6,7 +6,10 @@ projection (BEVFormer's MSDeformableAttention3D: flat point p belongs to anchor 
 softmax covers all levels x points, so the paper's sum over reference points is built in.
 With one camera the visible-query selection of BEVFormer becomes a dense attention multiplied
 by the hit mask (a query with no anchor in view gets only output_proj's bias), which keeps
-shapes static.
+shapes static. With `cfg.ome_capacity < 1` the attention runs only for a fixed number of
+cells chosen per frame (`select_cells`: the visible ones, nearest first) and is scattered
+back; every other cell gets the bias, exactly as if it were out of view. This is BEVFormer's
+visible-query rebatching with a static capacity instead of a data-dependent length.
 """
 
 from __future__ import annotations
@@ -21,15 +24,31 @@ from escape_jax.model.deform_attn import grid_offset_init, ms_deform_attn
 XAVIER = nn.initializers.xavier_uniform()
 
 
+def select_cells(hit, dist, slots: int):
+    """i32[slots]: the cells OME attends for, visible ones first, nearest first.
+
+    hit bool[N], dist f32[N] (distance from the camera). Where more than `slots` cells are
+    visible the farthest are dropped.
+    """
+    if slots >= hit.shape[0]:
+        return jnp.arange(hit.shape[0])
+    score = jnp.where(hit, -dist, -jnp.inf)
+    return jax.lax.top_k(score, slots)[1]
+
+
 class OME(nn.Module):
     cfg: MappingConfig
 
     @nn.compact
-    def __call__(self, query, levels, ref_uv, hit, deterministic: bool = True):
+    def __call__(self, query, levels, ref_uv, hit, sel=None, deterministic: bool = True):
         """query f32[N, C]; levels [f32[H_l, W_l, C]] x L; ref_uv f32[N, D, 2] normalised (u, v);
-        hit bool[N] -> f32[N, C] (the attended value, before the residual)."""
+        hit bool[N]; sel i32[K] cells to attend for (None = all) -> f32[N, C] (the attended
+        value, before the residual)."""
         cfg = self.cfg
-        n, c = query.shape
+        n_all, c = query.shape
+        if sel is not None:
+            query, ref_uv, hit = query[sel], ref_uv[sel], hit[sel]
+        n = query.shape[0]
         m, nl, d, pz = cfg.num_heads, len(levels), cfg.n_ref, cfg.ome_points
         p = pz * d
         shapes = tuple(f.shape[:2] for f in levels)
@@ -46,5 +65,9 @@ class OME(nn.Module):
         attn = jax.nn.softmax(attn.reshape(n, m, nl * p), -1).reshape(n, m, nl, p)
         out = ms_deform_attn(value[None], shapes, loc[None], attn[None])[0]
         out = out * hit[:, None].astype(out.dtype)
-        out = nn.Dense(c, kernel_init=XAVIER, name="output_proj")(out)
+        proj = nn.Dense(c, kernel_init=XAVIER, name="output_proj")
+        out = proj(out)
+        if sel is not None:                      # unselected cells: output_proj of zero
+            base = jnp.broadcast_to(proj(jnp.zeros((1, c), out.dtype)), (n_all, c))
+            out = base.at[sel].set(out, unique_indices=True)
         return nn.Dropout(cfg.dropout)(out, deterministic=deterministic)
