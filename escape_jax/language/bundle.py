@@ -78,14 +78,16 @@ class ParserBundle:
         values: list[dict[str, str] | None] = [None] * len(goals)
         probs = np.zeros(len(goals), np.float64)
         by_len: dict[int, list[int]] = {}
-        for i, r in enumerate(ids_all):
-            by_len.setdefault(len(r), []).append(i)
+        for i, r in enumerate(ids_all):  # padding is masked: coarser buckets, fewer compiles
+            by_len.setdefault(_bucket(len(r), self.config.max_len), []).append(i)
         for length, members in sorted(by_len.items()):
-            for k in range(0, len(members), batch_size):
-                chunk = members[k:k + batch_size]
-                ids = np.zeros((batch_size, length), np.int32)
+            rows = min(batch_size, max(8, 1 << (len(members) - 1).bit_length()))
+            for k in range(0, len(members), rows):
+                chunk = members[k:k + rows]
+                ids = np.zeros((rows, length), np.int32)
+                ids[:, 0] = 2  # unused rows: a lone <goal>
                 for j, i in enumerate(chunk):
-                    ids[j] = ids_all[i]
+                    ids[j, :len(ids_all[i])] = ids_all[i]
                 idx, score = self.predict_ids(ids)
                 for j, i in enumerate(chunk):
                     values[i] = {f: self.space.values[f][int(idx[f][j])] for f in FIELDS}
@@ -102,6 +104,14 @@ class ParserBundle:
         (folder / PARAMS_FILE).write_bytes(blob)
         (folder / META_FILE).write_text(json.dumps(meta, indent=0))
         return folder
+
+
+def _bucket(n: int, max_len: int) -> int:
+    """Prediction lengths: 32, 64, 128, ... capped at max_len."""
+    b = 32
+    while b < n:
+        b *= 2
+    return min(b, max_len)
 
 
 def _template_params(config: ParserConfig):

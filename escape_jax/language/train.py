@@ -126,7 +126,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(cfg.seed)
     key, init_key = jax.random.split(key)
-    params = model.init(init_key, jnp.zeros((1, 32), jnp.int32))["params"]
+    params = jax.jit(model.init)(init_key, jnp.zeros((1, 32), jnp.int32))["params"]
     steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
                           np.unique([len(x) for x in xs], return_counts=True)[1])
     total_steps = steps_per_epoch * cfg.epochs
@@ -137,7 +137,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
         lambda path, x: x.ndim > 1 and "Embed" not in jax.tree_util.keystr(path), p)
     tx = optax.chain(optax.clip_by_global_norm(1.0),
                      optax.adamw(schedule, weight_decay=cfg.weight_decay, mask=no_decay))
-    opt_state = tx.init(params)
+    opt_state = jax.jit(tx.init)(params)
     loss = _loss_fn(model, cfg.label_smoothing, model_cfg.field_sizes)
 
     @jax.jit
