@@ -161,10 +161,10 @@ class _Expert:
         return int(np.sum(np.asarray(frame.instance) == o))
 
     def near(self, state, o):
-        xz = np.asarray(state.agent_xz, np.float64)
-        cam = np.array([xz[0], self.floor_y + self.cfg.camera_height, xz[1]])
-        lo, hi = self.box(state, o)
-        return np.linalg.norm(cam - np.clip(cam, lo, hi)) <= self.cfg.visibility_distance
+        """Within the simulator's interaction distance (its own rule, whatever it is)."""
+        from escape_jax.sim.actions import object_distance
+        d = float(object_distance(state, o, self.cfg.camera_height))
+        return d <= self.cfg.visibility_distance
 
     # -- finding poses ---------------------------------------------------------------------------
     def occluders(self, state, exclude):
@@ -414,6 +414,9 @@ class _Expert:
         else:
             piece, found = self.choose(slices, self.pickup_reqs)
             self.pickup(piece, found)
+        if c >= 0 and bool(self.arr("obj_open")[c]):    # an open door would block later views
+            self.ensure_visible(c)
+            self.step("CloseObject", c)
         return piece
 
     def _knife_spot(self, knife):

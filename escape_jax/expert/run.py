@@ -23,16 +23,19 @@ def run_expert(state, info, task, env) -> dict:
             "failures": res.failures, "error": res.error}
 
 
-def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg=None):
-    """Yield (trajectory, start state, episode SceneInfo, Task, cfg) for ALFRED-derived scenes,
-    building each floor plan once."""
+def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg=None,
+                    stride: int = 1):
+    """Yield (trajectory, start state, episode SceneInfo, Task, cfg) for ALFRED-derived scenes
+    (every `stride`-th trajectory of the split, at most `limit`), building each plan once."""
     from escape_jax.alfred.data import load_trajectories
     from escape_jax.alfred.episode import setup_episode_info
     from escape_jax.alfred.scenes import alfred_config, build_scene
     from escape_jax.sim.tasks import task_from_pddl
 
     cfg = alfred_config(cfg)
-    trajs = load_trajectories(split, data, limit)
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride}")
+    trajs = load_trajectories(split, data, None if stride > 1 else limit)[::stride][:limit]
     built: dict = {}
     for traj in trajs:
         fp = traj["scene"]["floor_plan"]
@@ -45,14 +48,14 @@ def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg
 
 
 def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=None,
-                   log=None) -> list[dict]:
+                   log=None, stride: int = 1) -> list[dict]:
     from escape_jax.sim.env import Env
 
     envs: dict = {}
     n = solved = 0
     ours, theirs = [], []
     t0 = time.time()
-    for traj, state, info, task, ecfg in alfred_episodes(data, layouts, split, limit, cfg):
+    for traj, state, info, task, ecfg in alfred_episodes(data, layouts, split, limit, cfg, stride):
         env = envs.setdefault(ecfg, Env(ecfg))
         r = run_expert(state, info, task, env)
         n += 1
@@ -68,7 +71,8 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
     ratio = (sum(ours) / len(ours)) / (sum(theirs) / len(theirs)) if ours else float("nan")
     return [
         {"name": "expert_solve_rate", "value": solved / n, "unit": "fraction", "n": n,
-         "split": split, "goal": ">= 0.98", "seconds": round(time.time() - t0, 1)},
+         "split": split, "stride": stride, "goal": ">= 0.98",
+         "seconds": round(time.time() - t0, 1)},
         {"name": "expert_length_ratio", "value": ratio, "unit": "ratio", "n": len(ours),
          "split": split, "goal": "0.85 .. 1.15",
          "expert_mean": sum(ours) / max(len(ours), 1),
@@ -76,13 +80,17 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
     ]
 
 
-def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log=None) -> list[dict]:
-    """Solve rate of the expert on `n` procedural episodes (room types in turn, seeds from seed0)."""
+def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log=None,
+                       env=None) -> list[dict]:
+    """Solve rate of the expert on `n` procedural episodes (room types in turn, seeds from
+    seed0); `env` (an Env of `cfg`) may be passed to reuse its compiled step."""
     from escape_jax.sim.env import Env
     from escape_jax.sim.procgen import generate_episode
 
-    cfg = cfg or SimConfig.default()
-    env = Env(cfg)
+    cfg = cfg or (env.cfg if env is not None else SimConfig.default())
+    if env is not None and env.cfg != cfg:
+        raise ValueError("env was built for another config than cfg")
+    env = env or Env(cfg)
     solved, lengths = 0, []
     t0 = time.time()
     for k in range(n):
@@ -92,7 +100,7 @@ def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log
         solved += r["success"]
         lengths.append(r["length"])
         if log:
-            log({"room": room, "seed": seed0 + k // 4, "task_type": spec.task_type,
+            log({"room": room, "seed": seed0 + k // len(rooms.ROOM_TYPES), "task_type": spec.task_type,
                  "goal_text": spec.goal, **r})
     return [{"name": "expert_procedural_solve_rate", "value": solved / max(n, 1),
              "unit": "fraction", "n": n, "mean_length": sum(lengths) / max(n, 1),
@@ -100,10 +108,12 @@ def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log
 
 
 def main(data=None, layouts=None, split="valid_seen", limit=None, as_json=False,
-         procedural=0) -> int:
-    """`escape expert`: ALFRED-derived episodes of `split` (at most `limit`), plus `procedural`
-    procedural episodes; prints one line per figure."""
-    lines = alfred_metrics(data, layouts, split, limit)
+         procedural=0, stride: int = 1) -> int:
+    """`escape expert`: ALFRED-derived episodes of `split` (at most `limit`; 0 skips them),
+    plus `procedural` procedural episodes; prints one line per figure."""
+    if limit == 0 and not procedural:
+        raise ValueError("nothing to run: --limit 0 and no --procedural episodes")
+    lines = [] if limit == 0 else alfred_metrics(data, layouts, split, limit, stride=stride)
     if procedural:
         lines += procedural_metrics(procedural)
     for line in lines:

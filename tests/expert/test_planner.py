@@ -6,7 +6,7 @@ import pytest
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
 from escape_jax.expert.planner import as_goal, solve
-from escape_jax.expert.run import run_expert
+from escape_jax.expert.run import main, procedural_metrics, run_expert
 from escape_jax.sim import procgen, taskgen
 from escape_jax.sim.env import Env
 
@@ -55,3 +55,13 @@ def test_expert_reports_an_impossible_task(env):
     bad = taskgen.TaskSpec("pick_and_place_simple", "Apple", spec.parent_target)  # no apple here
     res = solve(state, info, bad, env)
     assert not res.success and "no candidate" in res.error
+
+
+def test_procedural_metrics_lines(env):
+    lines = procedural_metrics(2, CFG, seed0=3, env=env)
+    assert [line["name"] for line in lines] == ["expert_procedural_solve_rate"]
+    assert lines[0]["value"] == 1.0 and lines[0]["n"] == 2 and lines[0]["unit"] == "fraction"
+    with pytest.raises(ValueError, match="another config"):
+        procedural_metrics(1, SimConfig.tiny(resolution=64), env=env)
+    with pytest.raises(ValueError, match="nothing to run"):
+        main(limit=0, procedural=0)
