@@ -6,8 +6,8 @@ SetObjectPoses(object_poses) -> TeleportFull(init_action). Here:
     plan's fixed part as boxes fitted per asset, so each episode's scene holds its own objects
     (an episode may move, add or duplicate them) and their objectIds are the ones the episode's
     plan uses (`Type|+x.xx|+y.yy|+z.zz` of the start position);
-  * sliceable objects get `cfg.slices_per_object` slice slots, the task's target type first,
-    while the object capacity allows;
+  * sliceable objects get `cfg.slices_per_object` slice slots (each as big as the whole,
+    nested), the task's target type first, while the object capacity allows;
   * each object's parent is the receptacle whose surface holds it (`infer_parents`);
   * boxes start open (the experts put things into them without opening them);
   * `object_toggles` switch every object of the named type; `dirty_and_empty` makes the
@@ -42,6 +42,26 @@ def _plan(info: SceneInfo) -> PlanModel:
     return plan
 
 
+def add_slices(sb: SceneBuilder, whole: int, n: int) -> list[int]:
+    """Slice slots as big as their whole, nested 2 mm apart: the experts' boxes of a picked
+    slice are about the size of the whole (a slice seen side on, or a half), and the outermost
+    remaining slot is the one in view."""
+    w = sb.objs[whole]
+    piece = cat.SLICE_OF[w.type_name]
+    lo = w.pos0 - np.array([w.half[0], 0.0, w.half[2]], np.float32)
+    hi = w.pos0 + np.array([w.half[0], 2 * w.half[1], w.half[2]], np.float32)
+    out = []
+    for k in range(n):
+        shrink = np.float32(0.002 * k)
+        slo = lo + np.array([shrink, 0.0, shrink], np.float32)
+        shi = hi - np.array([shrink, shrink, shrink], np.float32)
+        i = sb.add_object(piece, slo, shi, object_id=f"{w.object_id}|{piece}_{k + 1}")
+        sb.objs[i].slice_of = whole
+        sb.add_box(i, slo, shi)
+        out.append(i)
+    return out
+
+
 def episode_scene(info: SceneInfo, traj: dict, cfg: SimConfig):
     """(Scene, SceneInfo) of one episode: the plan's fixed part plus the episode's objects."""
     plan = _plan(info)
@@ -71,7 +91,7 @@ def episode_scene(info: SceneInfo, traj: dict, cfg: SimConfig):
     for _, _, i in sorted(wholes):
         if room < cfg.slices_per_object:
             break
-        sb.add_slices(i, cfg.slices_per_object)
+        add_slices(sb, i, cfg.slices_per_object)
         room -= cfg.slices_per_object
     scene, einfo = _build(sb, cfg)
     einfo.extra["plan"] = plan

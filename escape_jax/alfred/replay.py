@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from escape_jax import categories as cat
 from escape_jax.alfred import sizes
 from escape_jax.alfred.episode import setup_episode_info
 from escape_jax.alfred.scenes import alfred_config, build_plan_scene, plan_model
@@ -66,6 +67,18 @@ def resolve_object(info: SceneInfo, object_id: str) -> int:
     if best < 0:
         raise KeyError(f"objectId {object_id!r} is not in scene {info.name}")
     return best
+
+
+def _pick_slice(info: SceneInfo, obj: int, instance: np.ndarray, bbox) -> int:
+    """Our slice slots are not THOR's slices: among the slots of the same whole, take the one
+    the expert's recorded box covers most (as ALFRED resolves a mask to an instance)."""
+    stem = info.object_ids[obj].rsplit("_", 1)[0] + "_"
+    slots = [i for i, s in enumerate(info.object_ids) if s.startswith(stem)]
+    x1, y1, x2, y2 = [int(v) for v in bbox]
+    crop = instance[max(y1, 0):y2 + 1, max(x1, 0):x2 + 1]
+    counts = [(int((crop == i).sum()), -k, i) for k, i in enumerate(slots)]
+    best = max(counts)
+    return best[2] if best[0] > 0 else obj
 
 
 @functools.lru_cache(maxsize=4)
@@ -137,8 +150,10 @@ def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult
                 ok = False
             else:
                 instance = render(state)
-                box = instance_bbox(np.asarray(instance), obj)
                 rec = low["discrete_action"].get("args", {}).get("bbox")
+                if einfo.types[obj] in cat.SLICED_TYPES and rec is not None:
+                    obj = _pick_slice(einfo, obj, np.asarray(instance), rec)
+                box = instance_bbox(np.asarray(instance), obj)
                 if rec is not None and len(rec) == 4:
                     ious.append((name, sizes.id_type(target),
                                  0.0 if box is None else float(sizes.box_iou(box, rec))))
@@ -204,13 +219,15 @@ def report(results: list[TrajResult], split: str) -> dict:
 
 
 def run(split: str = "valid_seen", data=None, layouts=None, limit: int | None = None,
-        pool: bool = True, cfg: SimConfig | None = None, progress: bool = False) -> dict:
-    """`escape alfred replay`: replay a split's experts. With `pool`, each floor plan's scene is
-    built from every trajectory at hand for it (the vendored train and valid_seen plus the
-    replayed split), else from the replayed trajectories alone."""
+        pool: bool = False, cfg: SimConfig | None = None, progress: bool = False,
+        stride: int = 1) -> dict:
+    """`escape alfred replay`: replay a split's experts (every `stride`-th, at most `limit`).
+    With `pool`, each floor plan's scene is built from every trajectory at hand for it (the
+    vendored train and valid_seen plus the replayed split; slower), else from the replayed
+    trajectories alone (what an unseen split allows)."""
     from escape_jax.alfred.data import load_trajectories
 
-    trajs = load_trajectories(split, data)
+    trajs = load_trajectories(split, data)[::stride]
     if limit is not None:
         trajs = trajs[:limit]
     scene_trajs = None

@@ -35,6 +35,7 @@ from escape_jax.config import SimConfig, with_overrides
 from escape_jax.sim.builder import SceneBuilder, SceneInfo, add_openable
 
 CELL = 0.25
+CAMERA_HEIGHT = 1.576    # above the floor (alfred.md section 8)
 NAV_MARGIN = 0.15        # furniture keeps this far from the centre of a navigable cell
 WALL_THICK = 0.1
 MIN_CEILING = 2.6
@@ -345,7 +346,7 @@ def _walls(region: set, floor_y: float, ceiling_y: float) -> list[tuple[np.ndarr
         for a, b in runs:
             edge = line * CELL + side * h
             lo_t, hi_t = (edge, edge + WALL_THICK) if side > 0 else (edge - WALL_THICK, edge)
-            lo_s, hi_s = a * CELL - h - WALL_THICK, b * CELL + h + WALL_THICK
+            lo_s, hi_s = a * CELL - h, b * CELL + h
             if axis == "x":
                 out.append((np.array([lo_t, floor_y, lo_s], np.float32),
                             np.array([hi_t, ceiling_y, hi_s], np.float32)))
@@ -453,7 +454,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
         if s["key"] not in prior and not sizes.is_fixed(s["type"]):
             prior[s["key"]] = sizes.type_prior(s["type"])
     samples = [s for s in samples if s["key"] in prior]
-    weight = {k: 1.0 if k in ids else 5.0 for k in prior}
+    weight = {k: 1.0 for k in prior}
     fits = sizes.fit_boxes(samples, sorted(prior), prior, steps=fit_steps, prior_weight=weight)
     fitted = {s["key"] for s in samples}
     assets = {}
@@ -468,6 +469,8 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
     fixtures: list[Fixture] = []
     for oid, typ in ids.items():
         half, off = fits.get(oid, prior[oid])
+        off = off.copy()                       # a pivot lies on or near its object
+        off[[0, 2]] = np.clip(off[[0, 2]], -half[[0, 2]] - 0.25, half[[0, 2]] + 0.25)
         p = sizes.id_pos(oid)
         lo, hi = p + off - half, p + off + half
         lo[1] = max(lo[1], floor_y)
@@ -523,6 +526,11 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
         if f.type == "Shelf":                  # shelves are boards, not blocks
             f.lo[1] = max(f.lo[1], f.hi[1] - 0.04)
             _set_surface_keep(f)
+    sights = [x for t in trajs if "plan" in t for x in sizes.interactions(t) if x["fresh"]]
+    for f in fixtures:                         # nothing stood between an expert and its target
+        for x in sights:
+            if x["target"] != f.object_id:
+                _clear_sight(f, x["cam"] + np.array([0, CAMERA_HEIGHT, 0], np.float32), x["pos"])
     for g in fixtures:                         # a basin is a hole in the counter around it
         if g.type not in ("SinkBasin", "BathtubBasin"):
             continue
@@ -588,6 +596,49 @@ def _carve(f: Fixture, lo: np.ndarray, hi: np.ndarray) -> None:
     else:
         f.lo[1] = hi[1] + 0.01
     _set_surface_keep(f)
+
+
+def _clear_sight(f: Fixture, eye: np.ndarray, target: np.ndarray, stop: float = 0.12,
+                 max_loss: float = 0.6) -> None:
+    """Cut fixture `f` so the segment from `eye` to `stop` metres short of `target` misses it,
+    on the face that loses least volume (unless that is more than `max_loss` of it, or `f`
+    holds the target, or the target is in its footprint: then the target is inside f)."""
+    if np.all(target > f.lo - 0.05) and np.all(target < f.hi + 0.05):
+        return
+    for hlo, hhi in f.holes:
+        if np.all(target[[0, 2]] > hlo[[0, 2]]) and np.all(target[[0, 2]] < hhi[[0, 2]]):
+            return
+    d = target - eye
+    length = float(np.linalg.norm(d))
+    if length <= stop:
+        return
+    t_end = 1.0 - stop / length
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(np.abs(d) < 1e-9, 1e-9, d)
+        t0, t1 = (f.lo - eye) * inv, (f.hi - eye) * inv
+    near = float(np.max(np.minimum(t0, t1)))
+    far = float(np.min(np.maximum(t0, t1)))
+    near, far = max(near, 0.0), min(far, t_end)
+    if near >= far:
+        return
+    seg = eye[None] + d[None] * np.linspace(near, far, 9)[:, None]
+    vol = float(np.prod(f.hi - f.lo))
+    best = None
+    for ax in range(3):
+        for side in ("lo", "hi"):
+            lo, hi = f.lo.copy(), f.hi.copy()
+            if side == "hi":
+                hi[ax] = seg[:, ax].min() - 0.01
+            else:
+                lo[ax] = seg[:, ax].max() + 0.01
+            if hi[ax] - lo[ax] < 0.02:
+                continue
+            loss = 1.0 - float(np.prod(hi - lo)) / vol
+            if best is None or loss < best[0]:
+                best = (loss, lo, hi)
+    if best is not None and best[0] <= max_loss:
+        f.lo, f.hi = best[1], best[2]
+        _set_surface_keep(f)
 
 
 def _set_surface_keep(f: Fixture) -> None:

@@ -213,10 +213,14 @@ def _fit(idx, pos, rot, cam, yaw, hor, bbox, weight, prior_half, prior_off, prio
         pred = project_box(lo, hi, cam, yaw, hor, sharp=0.2)
         err = jnp.abs(pred - bbox) / IMAGE
         err = jnp.where(err < 0.02, 0.5 * err ** 2 / 0.02, err - 0.01)
-        data = jnp.sum(weight[:, None] * err) / jnp.maximum(jnp.sum(weight), 1.0)
-        reg = jnp.mean(prior_w[:, None] * ((p["log_half"] - jnp.log(prior_half)) ** 2
-                                           + ((p["off"] - prior_off) / 0.3) ** 2))
-        return data + 0.01 * reg
+        total = jnp.maximum(jnp.sum(weight), 1.0)
+        data = jnp.sum(weight[:, None] * err) / total
+        # each key's prior counts as much as its share of the data: a key seen from few poses
+        # cannot slide along the viewing rays (size and distance trade off in one view)
+        share = jax.ops.segment_sum(weight, idx, num_segments=n_keys) / total
+        dev = jnp.sum((p["log_half"] - jnp.log(prior_half)) ** 2
+                      + ((p["off"] - prior_off) / 0.3) ** 2, -1)
+        return data + 0.05 * jnp.sum(prior_w * share * dev)
 
     lr = 0.03
     m = jax.tree.map(jnp.zeros_like, params)
