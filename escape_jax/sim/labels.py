@@ -51,21 +51,23 @@ def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
 
 
 def monitor_label(state: WorldState, instance: jax.Array, action: jax.Array,
-                  cfg: SimConfig) -> jax.Array:
+                  cfg: SimConfig, max_objects: int = 16) -> jax.Array:
     """bool[87]: classes on which `action` (the current subgoal's interaction) succeeds now.
 
-    Each object in view is tried with its true mask; navigation actions give all False.
+    The `max_objects` largest objects in view are each tried with their true mask (a smaller
+    one is too far or too small to matter in practice); navigation actions give all False.
     """
     n = state.obj_active.shape[0]
-    in_view = jax.ops.segment_sum(jnp.ones(instance.size, jnp.int32), instance.reshape(-1) + 1,
-                                  num_segments=n + 1)[1:] > 0
+    counts = jax.ops.segment_sum(jnp.ones(instance.size, jnp.int32), instance.reshape(-1) + 1,
+                                 num_segments=n + 1)[1:]
+    k = min(max_objects, n)
+    top_counts, cand = jax.lax.top_k(counts, k)
 
     def works(o):
         _, ok, _ = act.apply_action(state, action, instance == o, instance, cfg)
         return ok
 
-    ok = jax.vmap(works)(jnp.arange(n)) & in_view
+    ok = jax.vmap(works)(cand) & (top_counts > 0)
     interactive = (action >= act.PICKUP) & (action < act.STOP)
-    cls = jnp.asarray(cat.type_tables()["class_of"])[state.scene.obj_type]
-    hit = jnp.zeros(cat.NUM_CLASSES, bool).at[cls].max(ok & interactive)
-    return hit
+    cls = jnp.asarray(cat.type_tables()["class_of"])[state.scene.obj_type[cand]]
+    return jnp.zeros(cat.NUM_CLASSES, bool).at[cls].max(ok & interactive)

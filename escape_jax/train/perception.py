@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import time
 from pathlib import Path
 from typing import Any
 
@@ -23,17 +22,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from flax import struct
-from jax.sharding import NamedSharding, PartitionSpec as P
 
 from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
-from escape_jax.progress import Progress
-from escape_jax.train.checkpoint import Checkpointer
 from escape_jax.train.config import PerceptionTrainConfig
 from escape_jax.train.dataset import TrajectoryDataset
-from escape_jax.train.logs import MetricsLog, plot_curves
+from escape_jax.train.loop import fit
 from escape_jax.train.optim import make_optimizer
 
 
@@ -134,15 +130,6 @@ def batched_renderer(sim: SimConfig):
     return jax.jit(jax.vmap(lambda s: render_state(s, sim)))
 
 
-def data_sharding(num_devices: int | None = None):
-    """Shard the leading (batch) axis over the first `num_devices` devices (default: all);
-    replicate everything else."""
-    devices = jax.devices()[: num_devices or jax.device_count()]
-    mesh = jax.sharding.Mesh(np.asarray(devices), ("batch",),
-                             axis_types=(jax.sharding.AxisType.Auto,))
-    return NamedSharding(mesh, P("batch")), NamedSharding(mesh, P())
-
-
 def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainState:
     params = mapping.init_params(tcfg.seed, mcfg)
     return TrainState(step=jnp.int32(0), params=params, opt_state=tx.init(params))
@@ -156,54 +143,20 @@ def run_meta(tcfg, mcfg, data: str) -> dict:
 def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
           resume: bool = False, stop_after: int | None = None, mcfg: MappingConfig | None = None,
           quiet: bool = False, num_devices: int | None = None) -> TrainState:
-    """Train (or resume) in `workdir`; `stop_after` ends the run early (tests of resuming).
+    """Train (or resume) in `workdir` on the trajectory dataset `data`.
 
-    The batch is sharded over `num_devices` devices (default: all of them).
+    `stop_after` ends the run early (tests of resuming); the batch is sharded over
+    `num_devices` devices (default: all of them).
     """
     mcfg = mcfg or MappingConfig.preset(tcfg.mapping)
     ds = TrajectoryDataset(data)
     sim = SimConfig.default(resolution=mcfg.image_size)
     render = batched_renderer(sim)
     step_fn, tx = compiled_step(mcfg, tcfg)
-    shard, repl = data_sharding(num_devices)
-    n_dev = shard.mesh.size
-    if tcfg.batch % n_dev:
-        raise ValueError(f"batch {tcfg.batch} is not divisible by {n_dev} devices")
-    state = init_state(mcfg, tcfg, tx)
-    meta = run_meta(tcfg, mcfg, data)
-    ckpt = Checkpointer(workdir)
-    log = MetricsLog(workdir)
-    if resume and ckpt.latest_step() is not None:
-        state, _, _ = ckpt.restore_latest(state, meta)
-    elif not resume and ckpt.latest_step() is not None:
-        raise ValueError(f"{workdir} already holds checkpoints; pass --resume or use a new workdir")
-    state = jax.device_put(state, repl)
-    start = int(state.step)
-    end = tcfg.steps if stop_after is None else min(tcfg.steps, stop_after)
-    frames = tcfg.batch * tcfg.window
-    with Progress(end - start, "perception", stream=None if not quiet else _Null()) as bar:
-        for step in range(start, end):
-            t0 = time.perf_counter()
-            batch = jax.device_put(batch_at(ds, step, tcfg, sim, mcfg, render), shard)
-            state, m = step_fn(state, batch)
-            if (step + 1) % tcfg.log_every == 0 or step + 1 == end:
-                m = {k: float(v) for k, v in m.items()}
-                fps = frames / (time.perf_counter() - t0)
-                log.write(step=step + 1, frames_per_s=fps, **m)
-                bar.update(0, loss=m["loss"], fps=fps)
-            bar.update(1)
-            if (step + 1) % tcfg.checkpoint_every == 0 or step + 1 == end:
-                ckpt.save(step + 1, state, meta)
-    ckpt.close()
-    rows = log.read()
-    if rows:
-        plot_curves(rows, ["loss", "l_map", "l_img"], Path(workdir) / "loss.png")
-    return state
-
-
-class _Null:
-    def write(self, *_):
-        pass
-
-    def flush(self):
-        pass
+    return fit(name="perception", state=init_state(mcfg, tcfg, tx), step_fn=step_fn,
+               batch_fn=lambda step: batch_at(ds, step, tcfg, sim, mcfg, render),
+               steps=tcfg.steps, batch=tcfg.batch, frames_per_batch=tcfg.batch * tcfg.window,
+               checkpoint_every=tcfg.checkpoint_every, log_every=tcfg.log_every,
+               workdir=workdir, meta=run_meta(tcfg, mcfg, data), resume=resume,
+               stop_after=stop_after, quiet=quiet, num_devices=num_devices,
+               curves=("loss", "l_map", "l_img"))

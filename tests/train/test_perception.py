@@ -47,3 +47,15 @@ def test_mismatched_or_existing_or_corrupt_checkpoints(runs, data):
             f.write_bytes(b"garbage" * 10)
     with pytest.raises(CheckpointError, match="cannot read checkpoint"):
         train(CFG, data, root / "split", resume=True, quiet=True)
+
+
+def test_monitor_training_runs_and_resumes(data, tmp_path):
+    from escape_jax.train.config import MonitorTrainConfig
+    from escape_jax.train.monitor import train_monitor
+
+    cfg = MonitorTrainConfig.tiny(steps=4, checkpoint_every=2)
+    full = train_monitor(cfg, data, tmp_path / "m1", grid=16, quiet=True)
+    train_monitor(cfg, data, tmp_path / "m2", grid=16, stop_after=2, quiet=True)
+    resumed = train_monitor(cfg, data, tmp_path / "m2", grid=16, resume=True, quiet=True)
+    for a, b in zip(jax.tree.leaves(full.params), jax.tree.leaves(resumed.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

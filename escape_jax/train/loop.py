@@ -1,0 +1,76 @@
+"""The training loop both trainers share: resume, jitted steps, logging, checkpoints, curves.
+
+`fit` owns everything that is not specific to a model: it restores the last checkpoint when
+asked (checking the run's meta), refuses to overwrite a workdir silently, places the state
+replicated and each batch sharded, logs metrics and frames/s as JSON lines, checkpoints every
+`checkpoint_every` steps and at the end, and draws the loss curves.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import jax
+import numpy as np
+from jax.sharding import NamedSharding, PartitionSpec as P
+
+from escape_jax.progress import Progress
+from escape_jax.train.checkpoint import Checkpointer
+from escape_jax.train.logs import MetricsLog, plot_curves
+
+
+def data_sharding(num_devices: int | None = None):
+    """Shard the leading (batch) axis over the first `num_devices` devices (default: all);
+    replicate everything else."""
+    devices = jax.devices()[: num_devices or jax.device_count()]
+    mesh = jax.sharding.Mesh(np.asarray(devices), ("batch",),
+                             axis_types=(jax.sharding.AxisType.Auto,))
+    return NamedSharding(mesh, P("batch")), NamedSharding(mesh, P())
+
+
+class _Null:
+    def write(self, *_):
+        pass
+
+    def flush(self):
+        pass
+
+
+def fit(*, name: str, state, step_fn: Callable, batch_fn: Callable[[int], dict], steps: int,
+        batch: int, frames_per_batch: int, checkpoint_every: int, log_every: int,
+        workdir: str | Path, meta: dict, resume: bool, stop_after: int | None = None,
+        quiet: bool = False, num_devices: int | None = None, curves=("loss",)):
+    """Run `state = step_fn(state, batch_fn(step))` from the resumed step to `steps`."""
+    shard, repl = data_sharding(num_devices)
+    if batch % shard.mesh.size:
+        raise ValueError(f"batch {batch} is not divisible by {shard.mesh.size} devices")
+    ckpt = Checkpointer(workdir)
+    log = MetricsLog(workdir)
+    if ckpt.latest_step() is not None:
+        if not resume:
+            ckpt.close()
+            raise ValueError(f"{workdir} already holds checkpoints; pass --resume or use a new "
+                             f"workdir")
+        state, _, _ = ckpt.restore_latest(state, meta)
+    state = jax.device_put(state, repl)
+    start = int(state.step)
+    end = steps if stop_after is None else min(steps, stop_after)
+    with Progress(end - start, name, stream=_Null() if quiet else None) as bar:
+        for step in range(start, end):
+            t0 = time.perf_counter()
+            state, m = step_fn(state, jax.device_put(batch_fn(step), shard))
+            if (step + 1) % log_every == 0 or step + 1 == end:
+                m = {k: float(v) for k, v in m.items()}
+                fps = frames_per_batch / (time.perf_counter() - t0)
+                log.write(step=step + 1, frames_per_s=fps, **m)
+                bar.update(0, loss=m["loss"], fps=fps)
+            bar.update(1)
+            if (step + 1) % checkpoint_every == 0 or step + 1 == end:
+                ckpt.save(step + 1, state, meta)
+    ckpt.close()
+    rows = log.read()
+    if rows:
+        plot_curves(rows, list(curves), Path(workdir) / "loss.png")
+    return state
