@@ -17,7 +17,9 @@ Instances are chosen greedily by estimated path cost. Same state in, same action
 from __future__ import annotations
 
 import dataclasses
+import functools
 
+import jax
 import numpy as np
 
 from escape_jax import categories as cat
@@ -30,6 +32,13 @@ WALK_HORIZON = 45           # ALFRED's expert moves looking 45 degrees down (89%
 CENTRE_WEIGHT = 1.0         # cost per 15 degrees between a pose's horizon and the target's
 REACH = 1.0                 # metres from a target's centre the expert prefers to stand within
                             # (ALFRED's expert interacts at a median 0.8 m, 90% within 1.25 m)
+
+
+@functools.partial(jax.jit, static_argnums=3)
+def _distances(state, o, xz, camera_height):
+    """f32[N]: the simulator's `object_distance` of object `o` from each agent position."""
+    from escape_jax.sim.actions import object_distance
+    return jax.vmap(lambda p: object_distance(state.replace(agent_xz=p), o, camera_height))(xz)
 
 
 class ExpertError(RuntimeError):
@@ -185,16 +194,24 @@ class _Expert:
             p = int(state.obj_parent[p])
         return out
 
+    def near_cells(self, state, o):
+        """bool[N]: cells from which the simulator's distance rule lets the agent act on `o`."""
+        import jax.numpy as jnp
+        d = _distances(state, jnp.int32(o), jnp.asarray(self.xz, jnp.float32),
+                       self.cfg.camera_height)
+        return np.asarray(d) <= self.cfg.visibility_distance
+
     def _views(self, reqs, margin, occlude, close):
         ok = np.ones((len(self.cells), 4, len(self.hs)), bool)
         for o, st in reqs:
             lo, hi = self.box(st, o)
             occ = self.occluders(st, self._ancestors(st, o)) if occlude else None
             ok &= pose_views(self.xz, lo, hi, self.cfg, floor_y=self.floor_y, margin=margin,
-                             occluders=occ)
+                             occluders=occ, near=self.near_cells(st, o))
             if close:
                 c = (lo + hi) / 2
-                ok &= (np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2]) <= self.reach)[:, None, None]
+                flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])
+                ok &= (flat <= self.reach)[:, None, None]
         return ok
 
     def _costs(self, reqs=()):
@@ -218,7 +235,8 @@ class _Expert:
             c = (lo + hi) / 2
             flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])
             down = np.degrees(np.arctan2(self.floor_y + self.cfg.camera_height - c[1], flat))
-            cost = cost + self.centre_weight * np.abs(self.hs[None, :] - down[:, None])[:, None, :] / 15.0
+            tilt = np.abs(self.hs[None, :] - down[:, None])[:, None, :]              # [N,1,H]
+            cost = cost + self.centre_weight * tilt / 15.0
             # and facing it: the bearing off the view axis, per 15 degrees
             bearing = np.degrees(np.arctan2(c[0] - self.xz[:, 0], c[2] - self.xz[:, 1]))
             off = np.abs((bearing[:, None] - YAWS[None, :] + 180) % 360 - 180)      # [N,4]

@@ -100,7 +100,8 @@ def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log
         solved += r["success"]
         lengths.append(r["length"])
         if log:
-            log({"room": room, "seed": seed0 + k // len(rooms.ROOM_TYPES), "task_type": spec.task_type,
+            log({"room": room, "seed": seed0 + k // len(rooms.ROOM_TYPES),
+                 "task_type": spec.task_type,
                  "goal_text": spec.goal, **r})
     return [{"name": "expert_procedural_solve_rate", "value": solved / max(n, 1),
              "unit": "fraction", "n": n, "mean_length": sum(lengths) / max(n, 1),

@@ -1,4 +1,4 @@
-"""Procedural houses: seeded kitchens, living rooms, bedrooms and bathrooms built with `SceneBuilder`.
+"""Procedural houses: seeded kitchens, living rooms, bedrooms and bathrooms (`SceneBuilder`).
 
 One call draws a rectangular room (sometimes L-shaped: a walled-off corner), places the room
 type's furniture modules (`rooms.py`) along the walls and in the middle, derives the navigable
@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from collections import deque
 
+import jax.numpy as jnp
 import numpy as np
 
 from escape_jax import categories as cat
@@ -252,7 +253,7 @@ def _place_modules(room_type, spec, w, d, rng, vols, blocking, require_furniture
 
 
 def _navigable(w, d, blocking) -> list[tuple[int, int]]:
-    """The largest 4-connected set of cell centres at least AGENT_RADIUS from furniture and walls."""
+    """The largest 4-connected set of cell centres AGENT_RADIUS clear of furniture and walls."""
     nx, nz = int(round(w / CELL)), int(round(d / CELL))
     free = set()
     for gx in range(1, nx):
@@ -335,8 +336,7 @@ def _place_small(sb, room_type, spec, rng, made, xz, cfg, require, avoid, occ):
         if req:
             required_idx.append(idx)
         if t in cat.SLICE_OF:
-            for s in sb.add_slices(idx, cfg.slices_per_object):
-                parents.append(-1)
+            parents += [-1] * len(sb.add_slices(idx, cfg.slices_per_object))
     return parents, required_idx
 
 
@@ -395,7 +395,6 @@ def episode_state(scene: Scene, info: SceneInfo, rng: np.random.Generator,
     parent = np.asarray(info.extra["parent"], np.int32)
     dirty_arr = np.zeros(parent.shape[0], bool)
     dirty_arr[list(dirty)] = True
-    import jax.numpy as jnp
     return state.replace(obj_parent=jnp.asarray(parent), obj_dirty=jnp.asarray(dirty_arr))
 
 

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from escape_jax.sim.builder import SceneBuilder, add_openable
+from escape_jax.sim.builder import add_openable
 
 ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 
@@ -422,8 +422,10 @@ MODULES = {m.name: m for m in (
       1.05),
     M("bathtub", bathtub, (1.5, 1.7), 0.75, "wall", ("BathtubBasin",), 0.55),
     M("towel_holder", towel_holder, (0.5, 0.6), 0.1, "mount", ("TowelHolder",), 1.15, (), 0.55),
-    M("hand_towel_holder", hand_towel_holder, (0.3, 0.3), 0.1, "mount", ("HandTowelHolder",), 1.25, (), 0.9),
-    M("paper_hanger", paper_hanger, (0.2, 0.2), 0.1, "mount", ("ToiletPaperHanger",), 0.75, (), 0.6),
+    M("hand_towel_holder", hand_towel_holder, (0.3, 0.3), 0.1, "mount", ("HandTowelHolder",),
+      1.25, (), 0.9),
+    M("paper_hanger", paper_hanger, (0.2, 0.2), 0.1, "mount", ("ToiletPaperHanger",),
+      0.75, (), 0.6),
 )}
 
 

@@ -129,7 +129,8 @@ def sample_task(room_type: str, rng: np.random.Generator, task_type: str | None 
     for _ in range(200):
         sliced = (task_type != "look_at_obj_in_light" and bool(knives)
                   and rng.random() < SLICED_PROB)
-        objs = [o for o in pool if o in cat.PICKUPABLE and o not in cat.MOVABLE_RECEPTACLES | {"Box"}]
+        objs = [o for o in pool
+                if o in cat.PICKUPABLE and o not in cat.MOVABLE_RECEPTACLES | {"Box"}]
         if sliced:
             objs = [o for o in objs if o in cat.SLICE_OF]
         target = lambda o: o + "Sliced" if sliced else o  # noqa: E731
@@ -144,7 +145,8 @@ def sample_task(room_type: str, rng: np.random.Generator, task_type: str | None 
         mrecep = toggle = ""
         station = _STATION.get(task_type)
         if task_type == "pick_and_place_with_movable_recep":
-            ms = sorted(m for m in cat.MOVABLE_RECEPTACLES & set(pool) if accepts(m, tgt) and m != obj)
+            ms = sorted(m for m in cat.MOVABLE_RECEPTACLES & set(pool)
+                        if accepts(m, tgt) and m != obj)
             if not ms:
                 continue
             mrecep = ms[int(rng.integers(len(ms)))]

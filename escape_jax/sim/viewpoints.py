@@ -27,7 +27,8 @@ def sample_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     c = (lo + hi) / 2
     top = np.array([c[0], hi[1], c[2]])
     q = (hi - lo) / 4
-    pts = [c, top] + [top + np.array([sx * q[0], 0.0, sz * q[2]]) for sx in (-1, 1) for sz in (-1, 1)]
+    pts = [c, top] + [top + np.array([sx * q[0], 0.0, sz * q[2]])
+                      for sx in (-1, 1) for sz in (-1, 1)]
     for axis in (0, 2):
         for side in (lo[axis], hi[axis]):
             for f in (0.25, 0.75):
@@ -38,7 +39,8 @@ def sample_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.stack(pts)
 
 
-def unblocked(cam: np.ndarray, pts: np.ndarray, occ_lo: np.ndarray, occ_hi: np.ndarray) -> np.ndarray:
+def unblocked(cam: np.ndarray, pts: np.ndarray, occ_lo: np.ndarray,
+              occ_hi: np.ndarray) -> np.ndarray:
     """bool[N,K]: the segment from camera n to point k crosses none of the M occluder boxes
     (slab test; the last 2% of the segment is ignored so a point on a surface is not hidden by
     that surface)."""
@@ -56,17 +58,21 @@ def unblocked(cam: np.ndarray, pts: np.ndarray, occ_lo: np.ndarray, occ_hi: np.n
 
 def pose_views(cells_xz: np.ndarray, lo, hi, cfg: SimConfig, *, floor_y: float = 0.0,
                points: np.ndarray | None = None, margin: float = 0.85,
-               occluders: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+               occluders: tuple[np.ndarray, np.ndarray] | None = None,
+               near: np.ndarray | None = None) -> np.ndarray:
     """bool[N, 4, H]: from cell n at yaw YAWS[k] and horizon horizons(cfg)[h], one of the
     object's sample points projects inside the central `margin` of the image, in front of the
     camera, not behind one of the `occluders` boxes (lo[M,3], hi[M,3]), and the camera is
-    within the visibility distance of the box [lo, hi]."""
+    within the visibility distance of the box [lo, hi] (or, when given, where `near[n]`: the
+    simulator's own distance rule evaluated per cell)."""
     cells_xz = np.asarray(cells_xz, np.float64).reshape(-1, 2)
     lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
     out = np.zeros((len(cells_xz), len(YAWS), len(horizons(cfg))), bool)
     cam = np.stack([cells_xz[:, 0], np.full(len(cells_xz), floor_y + cfg.camera_height),
                     cells_xz[:, 1]], -1)                                       # [N,3]
-    near = np.linalg.norm(cam - np.clip(cam, lo, hi), axis=-1) <= cfg.visibility_distance
+    if near is None:
+        near = np.linalg.norm(cam - np.clip(cam, lo, hi), axis=-1) <= cfg.visibility_distance
+    near = np.asarray(near, bool)
     if not near.any():
         return out
     cam = cam[near]                     # only cells within reach are worth projecting
