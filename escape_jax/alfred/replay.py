@@ -18,6 +18,7 @@ import dataclasses
 import functools
 import time
 from collections import defaultdict
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +27,7 @@ import numpy as np
 from escape_jax import categories as cat
 from escape_jax.alfred import sizes
 from escape_jax.alfred.episode import setup_episode_info
-from escape_jax.alfred.scenes import alfred_config, build_plan_scene, plan_model
+from escape_jax.alfred.scenes import alfred_config, build_plan_scene, load_plan, plan_model
 from escape_jax.config import SimConfig
 from escape_jax.sim import actions as act
 from escape_jax.sim.builder import SceneInfo
@@ -168,10 +169,12 @@ def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult
 
 
 def replay(trajs: list[dict], layouts=None, cfg: SimConfig | None = None, limit: int | None = None,
-           scene_trajs: list[dict] | None = None, split: str = "", progress: bool = False) -> dict:
+           scene_trajs: list[dict] | None = None, split: str = "", progress: bool = False,
+           plans: str | Path | None = None) -> dict:
     """Replay up to `limit` trajectories; scenes are built per floor plan from `scene_trajs`
-    (default: the replayed trajectories themselves). Returns the report dict with the JSON
-    metric lines under "metrics" and every failure under "failures"."""
+    (default: the replayed trajectories themselves), or read from `plans/<FloorPlanN>.json`
+    (written by `scenes.build_all`) where that file exists. Returns the report dict with the
+    JSON metric lines under "metrics" and every failure under "failures"."""
     cfg = alfred_config(cfg)
     if cfg.resolution != sizes.IMAGE:
         raise ValueError(f"replay compares with ALFRED's 300x300 boxes: resolution must be 300, "
@@ -186,7 +189,11 @@ def replay(trajs: list[dict], layouts=None, cfg: SimConfig | None = None, limit:
         fp = t["scene"]["floor_plan"]
         if fp not in built:
             built.clear()
-            built[fp] = build_plan_scene(plan_model(fp, pool[fp] or [t], layouts), cfg)
+            cached = Path(plans) / f"{fp}.json" if plans else None
+            if cached is not None and cached.exists():
+                built[fp] = build_plan_scene(load_plan(cached), cfg)
+            else:
+                built[fp] = build_plan_scene(plan_model(fp, pool[fp] or [t], layouts), cfg)
         scene, info = built[fp]
         results.append(replay_one(scene, info, t, cfg))
         if progress and (k + 1) % 10 == 0:
@@ -220,7 +227,7 @@ def report(results: list[TrajResult], split: str) -> dict:
 
 def run(split: str = "valid_seen", data=None, layouts=None, limit: int | None = None,
         pool: bool = False, cfg: SimConfig | None = None, progress: bool = False,
-        stride: int = 1) -> dict:
+        stride: int = 1, plans: str | Path | None = None) -> dict:
     """`escape alfred replay`: replay a split's experts (every `stride`-th, at most `limit`).
     With `pool`, each floor plan's scene is built from every trajectory at hand for it (the
     vendored train and valid_seen plus the replayed split; slower), else from the replayed
@@ -240,4 +247,5 @@ def run(split: str = "valid_seen", data=None, layouts=None, limit: int | None = 
                 if t["scene"]["floor_plan"] in plans and t.get("task_id") not in seen:
                     scene_trajs.append(t)
                     seen.add(t.get("task_id"))
-    return replay(trajs, layouts, cfg, None, scene_trajs=scene_trajs, split=split, progress=progress)
+    return replay(trajs, layouts, cfg, None, scene_trajs=scene_trajs, split=split,
+                  progress=progress, plans=plans)

@@ -32,7 +32,7 @@ from escape_jax import categories as cat
 from escape_jax.alfred import sizes
 from escape_jax.alfred.data import load_layout, room_type
 from escape_jax.config import SimConfig, with_overrides
-from escape_jax.sim.builder import SceneBuilder, SceneInfo, add_openable
+from escape_jax.sim.builder import SceneBuilder, add_openable
 
 CELL = 0.25
 CAMERA_HEIGHT = 1.576    # above the floor (alfred.md section 8)
@@ -575,7 +575,7 @@ def _took_from(traj: dict, ids: dict) -> dict[str, str]:
         cid = _coord_id(pa.get("coordinateReceptacleObjectId"))
         if not cid:
             continue
-        typ, p = sizes.id_type(cid), sizes.id_pos(cid)
+        typ = sizes.id_type(cid)
         best = [o for o, t in ids.items() if t == typ and same_place(o, cid)]
         if best:
             out.setdefault(pa.get("objectId"), best[0])

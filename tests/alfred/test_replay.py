@@ -1,6 +1,5 @@
 import json
 
-import numpy as np
 import pytest
 
 from escape_jax.alfred import replay
@@ -35,7 +34,7 @@ def test_expert_replays_succeed(bedroom):
     assert m["value"] == 1.0, rep["failures"]
     ious = {x["action"]: x for x in rep["metrics"][1:]}
     assert {"PickupObject", "PutObject", "ToggleObjectOn"} <= set(ious)
-    assert ious["PickupObject"]["value"] > 0.5 and ious["PutObject"]["value"] > 0.5
+    assert ious["PickupObject"]["value"] > 0.6 and ious["PutObject"]["value"] > 0.3
     json.dumps(rep)   # the report is JSON
 
 

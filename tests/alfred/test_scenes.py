@@ -109,3 +109,13 @@ def test_coordinate_ids_decode():
     assert scenes._coord_id(["DeskLamp", [11.04, 11.04, -13.28, -13.28, 3.56, 3.56]]) == \
         "DeskLamp|+02.76|+00.89|-03.32"
     assert scenes._coord_id(["SinkBasin", [-4, -4, 8, 8, 3.6, 3.6]]) == "Sink|-01.00|+00.90|+02.00|SinkBasin"
+
+
+def test_saved_plans_are_read_by_replay(tmp_path, bedroom):
+    from escape_jax.alfred import replay
+    trajs, scene, info, cfg = bedroom
+    (tmp_path / "FloorPlan302.json").write_text(__import__("json").dumps(info.extra["plan"].to_json()))
+    plan = scenes.load_plan(tmp_path / "FloorPlan302.json")
+    assert plan.name == "FloorPlan302" and len(plan.fixtures) == len(info.extra["plan"].fixtures)
+    rep = replay.replay(trajs[:1], cfg=cfg, plans=tmp_path)
+    assert rep["metrics"][0]["n"] == 1
