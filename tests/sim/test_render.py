@@ -13,7 +13,8 @@ from escape_jax.config import SimConfig
 from escape_jax.sim import render as R
 from escape_jax.sim import viz
 from escape_jax.sim.builder import SceneBuilder, add_openable
-from escape_jax.sim.state import NUM_TEXTURES, Camera, Primitives, initial_state
+from escape_jax.sim.state import (NUM_TEXTURES, Camera, Primitives, camera, initial_state,
+                                  primitives)
 
 S = 41                       # odd on purpose: the centre column's ray has x' = 0 exactly
 CFG = SimConfig.tiny(resolution=S, max_boxes=64, max_objects=32)
@@ -157,11 +158,21 @@ def hollow_scene(cfg):
     return st.replace(obj_parent=st.obj_parent.at[apple].set(cab)), cab, apple
 
 
+def state_views(states):
+    return [(primitives(st), camera(st, CFG.camera_height)) for st in states]
+
+
 def test_open_hollow_face_shows_the_inside_and_closed_hides_it():
     st, cab, apple = hollow_scene(CFG)
-    both = jax.tree.map(lambda a, b: jnp.stack([a, b]), st, st.replace(
-        obj_open=st.obj_open.at[cab].set(True)))
-    out = jax.tree.map(np.asarray, jax.jit(jax.vmap(lambda s: R.render_state(s, CFG)))(both))
+    opened_st = st.replace(obj_open=st.obj_open.at[cab].set(True))
+    ld, lt, amb, ot = light()
+    ot = st.scene.obj_type
+    views = state_views([st, opened_st])
+    ps = jax.tree.map(lambda *x: jnp.stack(x), *([p for p, _ in views] * (B // 2)))
+    cs = jax.tree.map(lambda *x: jnp.stack(x), *([c for _, c in views] * (B // 2)))
+    rep = lambda x: jnp.broadcast_to(x, (B,) + x.shape)
+    out = jax.tree.map(lambda x: np.asarray(x)[:2],
+                       fast(ps, cs, rep(ld), rep(lt), rep(amb), rep(ot)))
     closed, opened = out.instance
     c = S // 2
     assert (closed == apple).sum() == 0 and closed[c, c] == cab
@@ -217,13 +228,21 @@ def test_overflowing_chunks_need_more_passes_and_stay_exact():
 
 
 def test_jit_and_vmap_agree_with_single_calls_and_frames_are_deterministic():
-    views = random_views(3, n=2)
-    batch = render_batch(fast, views)
-    single = jax.jit(R.make_renderer(CFG))
-    ld, lt, amb, ot = light()
-    for i, (p, c) in enumerate(views):
-        one = jax.tree.map(np.asarray, single(p, c, ld, lt, amb, ot))
-        again = jax.tree.map(np.asarray, single(p, c, ld, lt, amb, ot))
+    st, cab, _ = hollow_scene(CFG)
+    states = [st, st.replace(obj_open=st.obj_open.at[cab].set(True), yaw=jnp.int32(90),
+                             horizon=jnp.int32(30))]
+    single = jax.jit(lambda s: R.render_state(s, CFG))
+    ld, lt, amb, _ = light()
+    views = state_views(states)
+    ps = jax.tree.map(lambda *x: jnp.stack(x), *([p for p, _ in views] * (B // 2)))
+    cs = jax.tree.map(lambda *x: jnp.stack(x), *([c for _, c in views] * (B // 2)))
+    sc = st.scene
+    rep = lambda x: jnp.broadcast_to(x, (B,) + x.shape)
+    batch = jax.tree.map(np.asarray, fast(ps, cs, rep(sc.light_dir), rep(sc.light_tint),
+                                          rep(sc.ambient), rep(sc.obj_type)))
+    for i, s in enumerate(states):
+        one = jax.tree.map(np.asarray, single(s))
+        again = jax.tree.map(np.asarray, single(s))
         for name in ("rgb", "instance", "semantic", "depth"):
             np.testing.assert_array_equal(getattr(one, name), getattr(batch, name)[i])
             np.testing.assert_array_equal(getattr(one, name), getattr(again, name))
