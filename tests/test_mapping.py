@@ -144,34 +144,38 @@ def test_without_ome_frame_stays_out_and_static_queries_ignore_memory():
 
 
 def test_gradients_reach_every_parameter(params):
-    rgb = frames(8, 2)
-    poses = POSES[:2]
+    obs = mp.Observation(rgb=frames(8, 1)[0], pose=POSES[0])
 
     def loss(p):
-        mem = mp.init_memory(p, CFG)
-        final, outs = mp.scan_episode(p, mem, rgb, poses, rng=jax.random.key(0))
-        last = jax.tree.map(lambda x: x[-1], outs)
+        mem = mp.init_memory(p, CFG)      # M_{-1} = the learned queries, so MRU sees them too
+        new, out = mp.mapping_step(p, mem, obs, rng=jax.random.key(0))
         # class 0 predicted in one cell, class 1 nowhere: pooling and the absent vector both run
-        logits = jnp.full_like(last.map_logits, -5.0).at[3, 4, 0].set(5.0)
-        masks = mp.grounding(p, final, last.replace(map_logits=logits), jnp.array([0, 1]))
-        return jnp.mean(outs.map_logits ** 2) + jnp.mean(jax.nn.sigmoid(masks))
+        logits = jnp.full_like(out.map_logits, -5.0).at[3, 4, 0].set(5.0)
+        masks = mp.grounding(p, new, out.replace(map_logits=logits), jnp.array([0, 1]))
+        return jnp.mean(out.map_logits ** 2) + jnp.mean(jax.nn.sigmoid(masks))
 
     # the offset/weight kernels start at zero (Deformable-DETR's init), which blocks the
     # gradient to their inputs (the position tables) at exactly the init: perturb first
-    leaves, tree = jax.tree.flatten(params)
-    keys = jax.random.split(jax.random.key(1), len(leaves))
-    noisy = jax.tree.unflatten(tree, [x + 1e-2 * jax.random.normal(k, x.shape)
-                                      for x, k in zip(leaves, keys)])
-    grads = jax.jit(jax.grad(loss))(noisy)
+    @jax.jit
+    def perturb(tree):
+        leaves, treedef = jax.tree.flatten(tree)
+        keys = jax.random.split(jax.random.key(1), len(leaves))
+        return jax.tree.unflatten(treedef, [x + 1e-2 * jax.random.normal(k, x.shape)
+                                            for x, k in zip(leaves, keys)])
+
+    noisy = perturb(params)
+    fast = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+    grads = jax.jit(jax.grad(loss)).lower(noisy).compile(compiler_options=fast)(noisy)
     flat = jax.tree_util.tree_flatten_with_path(grads)[0]
-    dead = [jax.tree_util.keystr(k) for k, g in flat if not bool(jnp.any(g != 0))]
+    flat = [(k, np.asarray(g)) for k, g in flat]       # numpy: no per-shape eager compiles
+    dead = [jax.tree_util.keystr(k) for k, g in flat if not np.any(g != 0)]
     assert not dead, f"no gradient reaches {dead}"
-    assert all(bool(jnp.all(jnp.isfinite(g))) for _, g in flat)
+    assert all(np.all(np.isfinite(g)) for _, g in flat)
 
 
 def test_same_seed_same_params_and_bad_inputs_raise(params):
     again = mp.init_params(0, CFG)
-    assert all(bool(jnp.all(x == y)) for x, y in zip(jax.tree.leaves(params), jax.tree.leaves(again)))
+    assert all(np.array_equal(x, y) for x, y in zip(jax.tree.leaves(params), jax.tree.leaves(again)))
     mem = mp.init_memory(params, CFG)
     with pytest.raises(ValueError, match="square HxWx3"):
         mp.mapping_step(params, mem, mp.observation(jnp.zeros((32, 32, 4)), 0, 0, 0, 0))

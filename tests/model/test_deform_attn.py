@@ -75,8 +75,8 @@ def test_gradients_match_finite_differences():
     value, shapes, loc, attn = random_case(3, b=1, q=3)
     loc = np.clip(loc, -0.2, 1.2)
     args = [jnp.asarray(a, jnp.float32) for a in (value, loc, attn)]
-    f = lambda v, l, a: jnp.sum(jnp.sin(ms_deform_attn(v, shapes, l, a)))  # noqa: E731
-    grads = jax.grad(f, argnums=(0, 1, 2))(*args)
+    f = jax.jit(lambda v, l, a: jnp.sum(jnp.sin(ms_deform_attn(v, shapes, l, a))))
+    grads = jax.jit(jax.grad(f, argnums=(0, 1, 2)))(*args)
     rng = np.random.default_rng(0)
     for i, g in enumerate(grads):
         assert np.all(np.isfinite(np.asarray(g)))
