@@ -72,13 +72,18 @@ def resolve_object(info: SceneInfo, object_id: str) -> int:
 
 def _pick_slice(info: SceneInfo, obj: int, instance: np.ndarray, bbox) -> int:
     """Our slice slots are not THOR's slices: among the slots of the same whole, take the one
-    the expert's recorded box covers most (as ALFRED resolves a mask to an instance)."""
+    the expert's recorded box covers most (as ALFRED resolves a mask to an instance), else the
+    one most in view."""
     stem = info.object_ids[obj].rsplit("_", 1)[0] + "_"
     slots = [i for i, s in enumerate(info.object_ids) if s.startswith(stem)]
     x1, y1, x2, y2 = [int(v) for v in bbox]
     crop = instance[max(y1, 0):y2 + 1, max(x1, 0):x2 + 1]
     counts = [(int((crop == i).sum()), -k, i) for k, i in enumerate(slots)]
     best = max(counts)
+    if best[0] > 0:
+        return best[2]
+    anywhere = [(int((instance == i).sum()), -k, i) for k, i in enumerate(slots)]
+    best = max(anywhere)          # else the slice of that whole most in view
     return best[2] if best[0] > 0 else obj
 
 
