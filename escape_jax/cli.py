@@ -99,6 +99,62 @@ def cmd_train_parser(a) -> int:
     return train_main(out=a.out, seed=a.seed, epochs=a.epochs)
 
 
+# -- perception ---------------------------------------------------------------------------
+def cmd_alfred_collect(a) -> int:
+    from escape_jax.train.collect import main as collect_main
+
+    return collect_main(split=a.split, out=a.out, preset=a.preset, limit=a.limit, data=a.data,
+                        layouts=a.layouts, every=a.every)
+
+
+def cmd_train_perception(a) -> int:
+    from escape_jax.train.config import PerceptionTrainConfig, preset
+    from escape_jax.train.perception import train
+
+    cfg = preset(PerceptionTrainConfig, a.preset, **_overrides(a.set))
+    train(cfg, a.data, a.workdir, resume=a.resume)
+    print(f"trained perception ({a.preset}) in {a.workdir}")
+    return 0
+
+
+def cmd_train_monitor(a) -> int:
+    from escape_jax.model.config import MappingConfig
+    from escape_jax.train.config import MonitorTrainConfig, preset
+    from escape_jax.train.monitor import train_monitor
+
+    cfg = preset(MonitorTrainConfig, a.preset, **_overrides(a.set))
+    grid = MappingConfig.preset("tiny" if a.preset == "tiny" else "cpu").grid_size
+    train_monitor(cfg, a.data, a.workdir, resume=a.resume, grid=grid)
+    print(f"trained monitor ({a.preset}) in {a.workdir}")
+    return 0
+
+
+def cmd_eval_perception(a) -> int:
+    from escape_jax.eval.run_perception import main as eval_main
+
+    return eval_main(split=a.split, data=a.data, layouts=a.layouts, limit=a.limit,
+                     as_json=a.json, perception=a.perception, monitor=a.monitor,
+                     frames=a.frames)
+
+
+def _overrides(pairs) -> dict:
+    """KEY=VALUE strings -> typed overrides (int, float, bool or str)."""
+    out = {}
+    for pair in pairs or []:
+        if "=" not in pair:
+            raise ValueError(f"--set expects KEY=VALUE, got {pair!r}")
+        k, v = pair.split("=", 1)
+        for cast in (int, float):
+            try:
+                out[k] = cast(v)
+                break
+            except ValueError:
+                continue
+        else:
+            out[k] = {"true": True, "false": False}.get(v.lower(), v)
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="escape", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="group", required=True)
@@ -128,6 +184,13 @@ def build_parser() -> argparse.ArgumentParser:
     _data_args(rp)
     rp.set_defaults(fn=cmd_alfred_replay)
 
+    co = al.add_parser("collect", help="replay expert trajectories into a training dataset")
+    _data_args(co, "train")
+    co.add_argument("--out", required=True, help="dataset folder to write")
+    co.add_argument("--preset", default="cpu", help="mapping preset fixing frame and grid size")
+    co.add_argument("--every", type=int, default=1, help="take every N-th trajectory")
+    co.set_defaults(fn=cmd_alfred_collect)
+
     ex = sub.add_parser("expert", help="the full-knowledge expert planner")
     _data_args(ex)
     ex.add_argument("--procedural", type=int, default=0,
@@ -146,6 +209,12 @@ def build_parser() -> argparse.ArgumentParser:
     _data_args(ep)
     ep.add_argument("--goal-only", action="store_true")
     ep.set_defaults(fn=cmd_eval_parser)
+    epc = ev.add_parser("perception", help="map mIoU, image mIoU and monitor precision/recall")
+    _data_args(epc)
+    epc.add_argument("--perception", default=None, help="params folder (default: shipped)")
+    epc.add_argument("--monitor", default=None, help="params folder (default: shipped)")
+    epc.add_argument("--frames", type=int, default=32, help="frames scanned per trajectory")
+    epc.set_defaults(fn=cmd_eval_perception)
 
     tr = sub.add_parser("train", help="train a component").add_subparsers(dest="cmd",
                                                                          required=True)
@@ -155,6 +224,15 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--seed", type=int, default=0)
     tp.add_argument("--epochs", type=int, default=None)
     tp.set_defaults(fn=cmd_train_parser)
+    for name, fn in (("perception", cmd_train_perception), ("monitor", cmd_train_monitor)):
+        t = tr.add_parser(name, help=f"train the {name} model on a collected dataset")
+        t.add_argument("--preset", default="cpu", help="tiny, cpu or paper")
+        t.add_argument("--data", required=True, help="dataset folder (escape alfred collect)")
+        t.add_argument("--workdir", required=True)
+        t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+        t.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a config field (repeatable)")
+        t.set_defaults(fn=fn)
     return ap
 
 

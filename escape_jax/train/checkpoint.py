@@ -77,3 +77,53 @@ def _diff(want: dict, got: dict, prefix: str = "") -> list[str]:
         elif a != b:
             out.append(f"{prefix}{k}: run has {a!r}, checkpoint has {b!r}")
     return out
+
+
+SHIPPED = Path(__file__).resolve().parent.parent / "data" / "checkpoints"
+
+
+def export_params(src_workdir: str | Path, dst: str | Path, like) -> Path:
+    """Copy the latest checkpoint's parameters (no optimiser state) to `dst` for shipping."""
+    ck = Checkpointer(src_workdir)
+    state, meta, step = ck.restore_latest(like)
+    ck.close()
+    dst = Path(dst).resolve()
+    mgr = ocp.CheckpointManager(dst, options=ocp.CheckpointManagerOptions(max_to_keep=1, create=True))
+    mgr.save(step, args=ocp.args.Composite(params=ocp.args.StandardSave(state.params),
+                                           meta=ocp.args.JsonSave({**meta, "step": step})),
+             force=True)
+    mgr.wait_until_finished()
+    mgr.close()
+    (dst / "meta.json").write_text(json.dumps({**_jsonable(meta), "step": step}, indent=1))
+    return dst
+
+
+def read_meta(path: str | Path) -> dict:
+    """The run's meta (configs, data) of an exported folder, to build matching shapes."""
+    f = Path(path) / "meta.json"
+    if not f.exists():
+        raise CheckpointError(f"{path}: no meta.json (not an exported checkpoint)")
+    try:
+        return json.loads(f.read_text())
+    except json.JSONDecodeError as e:
+        raise CheckpointError(f"{f}: corrupt ({e.msg})") from None
+
+
+def load_params(path: str | Path, like_params):
+    """(params, meta) from an exported folder; missing or corrupt folders raise CheckpointError."""
+    path = Path(path).resolve()
+    if not path.exists():
+        raise CheckpointError(f"{path}: no such checkpoint folder")
+    mgr = ocp.CheckpointManager(path)
+    step = mgr.latest_step()
+    if step is None:
+        raise CheckpointError(f"{path}: holds no checkpoint")
+    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like_params)
+    try:
+        out = mgr.restore(step, args=ocp.args.Composite(
+            params=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+    except Exception as e:  # noqa: BLE001 - orbax raises many kinds on corrupt data
+        raise CheckpointError(f"{path}/{step}: cannot read parameters ({type(e).__name__}: {e})") from None
+    finally:
+        mgr.close()
+    return out["params"], out["meta"]

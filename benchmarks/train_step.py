@@ -1,0 +1,69 @@
+"""Frames per second of the jitted perception train step, per preset and batch size.
+
+The real `train_step` (vmap over episodes, lax.scan over the window, value_and_grad, AdamW) on
+random frames and labels of the right shapes; data loading is excluded. JSON lines with --json:
+{"name": "train_step_frames_per_s", "preset": ..., "batch": ..., "window": ..., "value": ...}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from escape_jax.model.config import MappingConfig
+from escape_jax.train.config import PerceptionTrainConfig
+from escape_jax.train.perception import compiled_step, init_state
+
+
+def fake_batch(m: MappingConfig, t: PerceptionTrainConfig, batch: int, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    b, w, s, g = batch, t.window, m.image_size, m.grid_size
+    return {"rgb": rng.integers(0, 255, (b, w, s, s, 3), dtype=np.uint8),
+            "pose": np.zeros((b, w, 4), np.float32) + np.array([0, 0, 90, 30], np.float32),
+            "map_label": rng.random((b, w, g, g, 87)) < 0.01,
+            "semantic": rng.integers(0, 87, (b, w, s, s)).astype(np.int32),
+            "classes": rng.integers(0, 87, (b, w, t.classes_per_frame)).astype(np.int32)}
+
+
+def measure(preset: str, batch: int, iters: int) -> dict:
+    m = MappingConfig.preset(preset)
+    t = PerceptionTrainConfig.cpu(mapping=preset, batch=batch)
+    step, tx = compiled_step(m, t)
+    state = init_state(m, t, tx)
+    data = jax.tree.map(jnp.asarray, fake_batch(m, t, batch))
+    t0 = time.perf_counter()
+    state, met = step(state, data)
+    jax.block_until_ready(met)
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(iters):
+        state, met = step(state, data)
+    jax.block_until_ready(met)
+    dt = (time.perf_counter() - t0) / iters
+    return {"name": "train_step_frames_per_s", "preset": preset, "batch": batch,
+            "window": t.window, "value": batch * t.window / dt, "unit": "frames/s",
+            "step_s": dt, "compile_s": compile_s, "devices": jax.device_count()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--presets", default="tiny,cpu")
+    ap.add_argument("--batches", default="1,4")
+    ap.add_argument("--iters", type=int, default=3)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    for p in a.presets.split(","):
+        for b in map(int, a.batches.split(",")):
+            r = measure(p, b, a.iters)
+            print(json.dumps(r) if a.json else
+                  f"{p:6s} batch {b:3d}: {r['value']:8.2f} frames/s "
+                  f"({r['step_s']:.3f} s/step, compile {r['compile_s']:.1f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()

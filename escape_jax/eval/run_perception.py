@@ -1,0 +1,99 @@
+"""`escape eval perception`: the shipped (or given) perception and monitor on a split.
+
+The split's expert trajectories are replayed into labelled frames (`escape alfred collect`,
+cached under `runs/cache/`), then scored by `eval.perception`. `--data` may also name a dataset
+folder written by `escape alfred collect`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from escape_jax import mapping
+from escape_jax.config import SimConfig
+from escape_jax.eval.perception import evaluate_perception, monitor_scores
+from escape_jax.model.config import MappingConfig
+from escape_jax.train.checkpoint import SHIPPED, load_params, read_meta
+from escape_jax.train.config import MonitorTrainConfig
+from escape_jax.train.dataset import TrajectoryDataset
+
+
+def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfig) -> Path:
+    if data is not None and (Path(data) / "index.jsonl").exists():
+        return Path(data)
+    from escape_jax.train.collect import collect_alfred
+
+    key = hashlib.sha1(json.dumps([split, str(data), str(layouts), limit, mcfg.image_size,
+                                   mcfg.grid_size]).encode()).hexdigest()[:10]
+    out = Path("runs/cache") / f"{split}-{key}"
+    if not (out / "index.jsonl").exists():
+        collect_alfred(split, out, mcfg.image_size, mcfg.grid_size, mcfg.cell, limit, data, layouts)
+    return out
+
+
+def load_perception(path=None):
+    """(params, MappingConfig, meta) of an exported perception checkpoint (default: shipped)."""
+    path = Path(path) if path else SHIPPED / "perception_cpu"
+    meta = read_meta(path)
+    mcfg = MappingConfig(**meta["mapping"])
+    params, _ = load_params(path, mapping.init_params(0, mcfg))
+    return params, mcfg, meta
+
+
+def load_monitor(path=None):
+    """(params, MonitorTrainConfig) of an exported monitor checkpoint (default: shipped)."""
+    from escape_jax.train.monitor import compiled_monitor
+
+    path = Path(path) if path else SHIPPED / "monitor_cpu"
+    cfg = MonitorTrainConfig(**read_meta(path)["train"])
+    params, _ = load_params(path, compiled_monitor(cfg)[2](0).params)
+    return params, cfg
+
+
+def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, grid: int,
+                 limit_frames: int = 2000) -> dict:
+    from escape_jax.train.monitor import compiled_monitor
+    from escape_jax.train.perception import batched_renderer
+
+    _, logits_fn, _ = compiled_monitor(cfg)
+    render = batched_renderer(SimConfig.default(resolution=cfg.image_size))
+    preds, labels = [], []
+    n = 0
+    for i in range(len(ds)):
+        rec = ds[i]
+        for t0 in range(0, rec.length + 1, 16):
+            t = min(16, rec.length + 1 - t0)
+            w = ds.window_arrays([(rec, t0)], t, grid, render)
+            batch = {"rgb": w["rgb"][0], "map_label": w["map_label"][0], "pose": w["pose"][0]}
+            preds.append(np.asarray(logits_fn(params, jax.tree.map(jnp.asarray, batch))) > 0)
+            labels.append(w["monitor"][0])
+            n += t
+        if n >= limit_frames:
+            break
+    return monitor_scores(np.concatenate(preds), np.concatenate(labels))
+
+
+def main(split: str, data=None, layouts=None, limit: int | None = 40, as_json: bool = False,
+         perception=None, monitor=None, frames: int = 32) -> int:
+    params, mcfg, meta = load_perception(perception)
+    ds_path = dataset_for(split, data, layouts, limit, mcfg)
+    res = evaluate_perception(params, mcfg, str(ds_path), frames=frames, limit=limit)
+    lines = [{"name": "map_miou", "split": split, "value": res["map_miou"], "unit": "mIoU",
+              "n": res["n"], "frames": frames},
+             {"name": "image_miou", "split": split, "value": res["image_miou"], "unit": "mIoU",
+              "n": res["n"], "frames": frames}]
+    if monitor or (SHIPPED / "monitor_cpu").exists():
+        mparams, cfg = load_monitor(monitor)
+        sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), mcfg.grid_size)
+        for k in ("precision", "recall", "f1"):
+            lines.append({"name": f"monitor_{k}", "split": split, "value": sc[k],
+                          "unit": "fraction"})
+    for line in lines:
+        print(json.dumps(line) if as_json else f"{line['name']:16s} {split}: {line['value']:.4f}")
+    return 0
