@@ -332,15 +332,10 @@ def _cumsum(x):
     return jax.lax.associative_scan(jnp.add, x, axis=-1)
 
 
-def _slot_onehot(cs, n, j):
-    """bool[..., K, N]: slot j[k] (of the slots laid out by counts n[..., N] with inclusive
-    cumsum cs) belongs to entry i. No slot matches an entry past the last count."""
-    return ((cs - n)[..., None, :] <= j[..., :, None]) & (j[..., :, None] < cs[..., None, :])
-
-
-def _pick(onehot, x):
-    """x[..., N] at each slot's entry (0 for slots of no entry): exact, only one term is kept."""
-    return jnp.sum(jnp.where(onehot, x[..., None, :], jnp.zeros((), x.dtype)), axis=-1)
+def _slot_owner(cs, j):
+    """For slots laid out by counts with inclusive cumsum cs[..., N]: the entry owning each slot
+    j[..., K] (the number of entries whose cumsum is <= j); N for slots past the end."""
+    return jnp.sum((cs[..., None, :] <= j[..., :, None]).astype(jnp.int32), axis=-1)
 
 
 def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
@@ -387,9 +382,9 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
 
         def frame_pass(carry):
             c, best, passes = carry
-            oh = _slot_onehot(fcs, fc.astype(jnp.int32), c * q_n + jnp.arange(q_n))   # [Q,P]
-            qv = jnp.any(oh, axis=-1)
-            qb = _pick(oh, jnp.arange(p, dtype=jnp.int32))                  # [Q] box index
+            qb = _slot_owner(fcs, c * q_n + jnp.arange(q_n))                # [Q] box index
+            qv = qb < p
+            qb = jnp.minimum(qb, p - 1)
             ql, qh, qf = lo[qb], hi[qb], hface[qb]
             # per (row, box): y and z slabs
             ty1, ty2 = ql[None, :, 1] * idy, qh[None, :, 1] * idy
@@ -427,9 +422,8 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
 
             def slot_params(hv, j):
                 """Per (row, slot) thin-box parameters of slots j (i32[K]) of one half."""
-                oh = _slot_onehot(hv["cs"], hv["n"], j[None, :])             # [H,K,Q]
                 valid = j[None, :] < hv["cs"][:, -1:]
-                flat = _pick(oh, jnp.arange(q_n, dtype=jnp.int32)) + rows_q  # [H,K]
+                flat = jnp.minimum(_slot_owner(hv["cs"], j[None, :]), q_n - 1) + rows_q
                 g = lambda x: jnp.broadcast_to(x, (s, q_n)).reshape(-1)[flat]
                 sub = j[None, :] - g(hv["cs"] - hv["n"])
                 a_, f_ = g(a1), g(f)
