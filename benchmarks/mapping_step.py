@@ -14,6 +14,7 @@ the frame is fed at the model's input size, so no resize is timed.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import resource
@@ -114,7 +115,7 @@ def bench_one(name: str, batch: int, iters: int, use_torch: bool, rows, args, pe
     tags = dict(preset=name, batch=batch)
     emit(rows, args, name="compile_s", value=compile_s, unit="s", impl="jax", **tags)
 
-    run_torch = None
+    torch_fn = None
     if use_torch:
         import torch
 
@@ -144,14 +145,15 @@ def bench_one(name: str, batch: int, iters: int, use_torch: bool, rows, args, pe
             tstate["prev"] = out[0]
 
         run_torch()
+        torch_fn = run_torch
         threads = pick_torch_threads(run_torch, args.torch_threads)
         emit(rows, args, name="torch_threads", value=threads, unit="threads", **tags)
 
     jt, tt = [], []
     for _ in range(iters):                      # alternate, so load changes hit both sides
         jt += timed(run_jax, 1)
-        if run_torch is not None:
-            tt += timed(run_torch, 1)
+        if torch_fn is not None:
+            tt += timed(torch_fn, 1)
     jms = statistics.median(jt) * 1e3 / batch
     emit(rows, args, name="mapping_step_ms", value=jms, unit="ms/frame", impl="jax",
          p90=float(np.percentile(jt, 90)) * 1e3 / batch, iters=iters, **tags)
@@ -181,9 +183,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     use_torch = not args.no_torch
     if use_torch:
-        try:
-            import torch  # noqa: F401
-        except ImportError:
+        if importlib.util.find_spec("torch") is None:
             print("torch not installed (pip install '.[bench]'); JAX only", file=sys.stderr)
             use_torch = False
     peak, note = cpu_peak_gflops()

@@ -10,7 +10,6 @@ one learned vector per class (the paper's "w/ SQ").
 from __future__ import annotations
 
 import flax.linen as nn
-import jax
 import jax.numpy as jnp
 
 from escape_jax.model.config import MappingConfig

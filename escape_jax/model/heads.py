@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import flax.linen as nn
 import jax
-import jax.numpy as jnp
 
 from escape_jax.model.backbone import norm
 from escape_jax.model.config import MappingConfig
