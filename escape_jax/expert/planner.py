@@ -331,6 +331,9 @@ class _Expert:
         return [(c, self.state), (o, self.with_open(c))] if c >= 0 else [(o, self.state)]
 
     def put_reqs(self, r):
+        c = self.closed_ancestor(r)          # a mug inside a closed cabinet
+        if c >= 0:
+            return [(c, self.state), (r, self.with_open(c))]
         if _TB["openable"][self.types[r]] and not bool(self.arr("obj_open")[r]):
             return [(r, self.state), (r, self.with_open(r))]
         return [(r, self.state)]
@@ -352,8 +355,20 @@ class _Expert:
 
     def put(self, r, found=None):
         closed = bool(_TB["openable"][self.types[r]]) and not bool(self.arr("obj_open")[r])
+        c = self.closed_ancestor(r)
         self.go(found or self.find_pose(self.put_reqs(r)))
-        if closed:
+        if c >= 0:
+            self.step("OpenObject", c)
+            self.ensure_visible(r)
+            if closed:
+                self.step("OpenObject", r)
+                self.ensure_visible(r)
+            self.step("PutObject", r)
+            if closed:
+                self.step("CloseObject", r)
+            self.ensure_visible(c)
+            self.step("CloseObject", c)
+        elif closed:
             self.step("OpenObject", r)
             self.ensure_visible(r)
             self.step("PutObject", r)

@@ -65,3 +65,19 @@ def test_procedural_metrics_lines(env):
         procedural_metrics(1, SimConfig.tiny(resolution=64), env=env)
     with pytest.raises(ValueError, match="nothing to run"):
         main(limit=0, procedural=0)
+
+
+def test_expert_puts_into_a_receptacle_inside_a_closed_cabinet(env):
+    tb = cat.type_tables()
+    for seed in range(200, 260):
+        state, info, spec = procgen.generate_episode(
+            "Kitchen", seed, CFG, task_type="pick_and_place_with_movable_recep")
+        mugs = [i for i, t in enumerate(info.types) if t == spec.mrecep_target]
+        if all(tb["openable"][cat.TYPE_ID[info.types[info.extra["parent"][i]]]] for i in mugs):
+            break
+    else:
+        pytest.skip("no seed puts every movable receptacle in a closed openable")
+    res = solve(state, info, spec, env)
+    assert res.success, res.error
+    acts = [a for a, _ in res.actions]
+    assert acts.count("OpenObject") >= 2 and acts.count("CloseObject") >= 2
