@@ -3,10 +3,11 @@
 The scene is a 6 x 5 m kitchen-living room built with `SceneBuilder`: floor, ceiling, 4 walls,
 17 furniture pieces (cabinets, drawers, fridge and microwave as openables, some open), about 45
 small objects on the surfaces and inside the open cabinets. States vary the agent's cell, yaw and
-horizon, so a batch holds different views. Also reported: compile time, ray-box tests per second
-(the fast path's per-row candidate tests actually executed, estimated from the candidate counts)
-and that rate as a fraction of the CPU's peak FLOP/s (estimated from /proc/cpuinfo, see
-`cpu_peak_flops`). `--reference` also times the brute-force renderer for comparison.
+horizon, so a batch holds different views. Also reported: compile time, CPU ms per frame (robust
+when the machine is shared), ray-box tests per second (brute-force equivalent, and the x-slab
+tests the fast path really executes, from its pass counts) and those as fractions of the CPU's
+peak FLOP/s (estimated from /proc/cpuinfo, see `cpu_peak_flops`). `--reference` also times the
+brute-force renderer for comparison.
 
     python benchmarks/render.py --json [--resolution 300] [--batch 16] [--reference]
 """
@@ -172,15 +173,16 @@ def work_per_frame(cfg: SimConfig, states, row_chunk: int, frame_chunk: int) -> 
                 frustum_boxes=float(jnp.mean(out["frustum_boxes"])))
 
 
-def _time(fn, args, reps: int) -> tuple[float, float]:
+def _time(fn, args, reps: int) -> tuple[float, float, float]:
+    """(compile s, wall s per call, this process's CPU s per call: robust on a shared machine)."""
     t0 = time.perf_counter()
     jax.block_until_ready(fn(*args))
     compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(reps):
         out = fn(*args)
     jax.block_until_ready(out)
-    return compile_s, (time.perf_counter() - t0) / reps
+    return compile_s, (time.perf_counter() - t0) / reps, (time.process_time() - c0) / reps
 
 
 def main(argv=None) -> None:
@@ -212,10 +214,12 @@ def main(argv=None) -> None:
     for b in sorted({1, args.batch}):
         sub = jax.tree.map(lambda x: x[:b], states)
         fn = jax.jit(jax.vmap(one))
-        comp, per = _time(fn, (sub,), args.reps)
+        comp, per, cpu = _time(fn, (sub,), args.reps)
         fps[b] = b / per
         emit("render_fps", fps[b], "frames/s", batch=b)
         emit("render_compile_s", comp, "s", batch=b)
+        emit("render_cpu_ms_per_frame", 1000 * cpu / b, "ms", batch=b,
+             note="CPU time of this process (all threads); frames/s on idle cores ~ cores/this")
     if args.reference:
         def ref(st):
             sc = st.scene
@@ -223,7 +227,7 @@ def main(argv=None) -> None:
                                       sc.light_tint, sc.ambient, sc.obj_type, cfg)
         b = args.batch
         sub = jax.tree.map(lambda x: x[:b], states)
-        comp, per = _time(jax.jit(jax.vmap(ref)), (sub,), max(1, args.reps // 2))
+        comp, per, _ = _time(jax.jit(jax.vmap(ref)), (sub,), max(1, args.reps // 2))
         emit("render_reference_fps", b / per, "frames/s", batch=b)
         pix = args.resolution ** 2
         emit("render_reference_box_tests_per_s", b / per * pix * cfg.max_boxes, "tests/s", batch=b)

@@ -12,7 +12,8 @@ camera (Unity culls back faces), are never seen. Otherwise a ray with slab inter
 (the inside of the far wall) when it enters through the box's `hollow_face`. The nearest hit
 wins, compared on a key whose upper bits are the depth's and whose low bits hold the box index
 and the face code (axis, inside), so exact ties go to the lower box and every pixel has one
-answer; the visible depth resolution is 2^-(20 - index bits) relative (about 1e-4 for 256 boxes).
+answer; the visible depth resolution is 2^-(20 - index bits) relative (2.4e-4, about 1 mm at
+4 m, for 256 boxes).
 Depth, normal and hit point are then recomputed exactly from the winning face's plane.
 
 `render_reference` tests every box at every pixel (any yaw): the definition. `make_renderer` is
@@ -346,7 +347,8 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
 
     `frame_chunk` boxes meeting the frustum are handled per outer pass, `row_chunk` slots per
     half-row per inner pass; both only trade speed, never exactness. Yaw must be a multiple of
-    90 degrees (it is snapped); use `render_reference` for other yaws.
+    90 degrees (it is snapped); use `render_reference` for other yaws. `with_stats=True` makes
+    it return (Frame, {frame_passes, row_passes, frustum_boxes}) for benchmarks and tests.
     """
     if row_chunk < 1 or frame_chunk < 1:
         raise ValueError(f"chunks must be >= 1, got row_chunk={row_chunk} "
