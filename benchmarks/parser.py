@@ -19,7 +19,7 @@ import numpy as np
 
 from escape_jax.alfred.data import episodes, load_trajectories
 from escape_jax.language.api import parse_many
-from escape_jax.language.bundle import load, shipped
+from escape_jax.language.bundle import shipped
 
 
 def _time(fn, repeats: int) -> float:
@@ -38,10 +38,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--parser-dir", default=None)
     args = ap.parse_args(argv)
-    bundle = load(args.parser_dir) if args.parser_dir else shipped()
     eps = episodes(load_trajectories("valid_seen"))
     device = f"{jax.devices()[0].platform} ({platform.processor() or platform.machine()})"
     for mode in ("goal", "goal+steps"):
+        bundle = shipped(mode, args.parser_dir)
         for b in args.batch:
             sub = [eps[i % len(eps)] for i in range(b)]
             goals = [e.goal for e in sub]
@@ -49,14 +49,16 @@ def main(argv=None) -> int:
             ids = bundle.encode(goals, steps)
             model = _time(lambda: jax.block_until_ready(bundle._predict(bundle.params, ids)),
                           args.repeats)
-            full = _time(lambda: parse_many(goals, steps, bundle), args.repeats)
+            full = _time(lambda: parse_many(goals, steps, parser_dir=args.parser_dir),
+                         args.repeats)
             common = {"mode": mode, "batch": b, "tokens": int(ids.shape[1]), "device": device}
             print(json.dumps({"name": "parser_model_throughput", "value": b / model,
                               "unit": "instructions/s", **common}))
             print(json.dumps({"name": "parser_parse_throughput", "value": b / full,
                               "unit": "instructions/s", **common}))
-    print(json.dumps({"name": "parser_params", "unit": "count", "value": int(sum(
-        np.prod(x.shape) for x in jax.tree_util.tree_leaves(bundle.params)))}))
+        print(json.dumps({"name": "parser_params", "mode": mode, "unit": "count",
+                          "value": int(sum(np.prod(x.shape)
+                                           for x in jax.tree_util.tree_leaves(bundle.params)))}))
     return 0
 
 

@@ -70,30 +70,35 @@ def _check(bundle: ParserBundle, text: str, steps: list[str] | None) -> None:
 
 
 def parse_many(texts: Sequence[str], steps: Sequence[Sequence[str] | None] | None = None,
-               bundle: ParserBundle | None = None) -> list[Parse]:
-    """Batched `parse` (one jitted call per length bucket)."""
-    bundle = bundle or shipped()
+               bundle: ParserBundle | None = None, parser_dir: str | None = None) -> list[Parse]:
+    """Batched `parse`. Without `bundle`, each input mode uses its own parser from parser_dir
+    (default: the shipped one; see bundle.folder_for)."""
     steps = [None] * len(texts) if steps is None else [_clean_steps(s) for s in steps]
     if len(steps) != len(texts):
         raise ValueError(f"{len(texts)} goals but {len(steps)} step lists")
-    for t, s in zip(texts, steps):
-        _check(bundle, t, s)
-    values, probs = bundle.predict(list(texts), steps)
-    out = []
-    for v, p, s in zip(values, probs, steps):
-        sliced = v["object_sliced"] == "1"
-        subgoals = expand(v["task_type"], v["object_target"], v["parent_target"],
-                          v["mrecep_target"], v["toggle_target"], sliced)
-        out.append(Parse(v["task_type"], v["object_target"], v["parent_target"],
-                         v["mrecep_target"], v["toggle_target"], sliced, float(p), subgoals,
-                         "goal" if s is None else "goal+steps"))
+    out: list[Parse | None] = [None] * len(texts)
+    for mode in ("goal", "goal+steps"):
+        rows = [i for i, s in enumerate(steps) if (s is None) == (mode == "goal")]
+        if not rows:
+            continue
+        b = bundle or shipped(mode, parser_dir)
+        for i in rows:
+            _check(b, texts[i], steps[i])
+        values, probs = b.predict([texts[i] for i in rows], [steps[i] for i in rows])
+        for i, v, p in zip(rows, values, probs):
+            sliced = v["object_sliced"] == "1"
+            subgoals = expand(v["task_type"], v["object_target"], v["parent_target"],
+                              v["mrecep_target"], v["toggle_target"], sliced)
+            out[i] = Parse(v["task_type"], v["object_target"], v["parent_target"],
+                           v["mrecep_target"], v["toggle_target"], sliced, float(p), subgoals,
+                           mode)
     return out
 
 
 def parse(text: str, steps: Sequence[str] | str | None = None,
-          bundle: ParserBundle | None = None) -> Parse:
+          bundle: ParserBundle | None = None, parser_dir: str | None = None) -> Parse:
     """Parse one goal (and optional step-by-step instructions, a list or newline-separated)."""
-    return parse_many([text], [steps], bundle)[0]
+    return parse_many([text], [steps], bundle, parser_dir)[0]
 
 
 def format_parse(p: Parse) -> str:
@@ -114,10 +119,8 @@ def cli_parse(text: str, steps: Sequence[str] | str | None = None, as_json: bool
               parser_dir: str | None = None) -> int:
     """`escape parse "TEXT" [--step S]... [--json]`: prints the parse; exit code 0, or 2 with a
     message on stderr for bad input or unusable parser files."""
-    from escape_jax.language.bundle import load
     try:
-        bundle = load(parser_dir) if parser_dir else shipped()
-        p = parse(text, steps, bundle)
+        p = parse(text, steps, parser_dir=parser_dir)
     except (ValueError, ParserFileError) as e:
         print(f"escape parse: {e}", file=sys.stderr)
         return 2

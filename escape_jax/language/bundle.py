@@ -2,7 +2,9 @@
 jitted batched prediction.
 
 Files (escape_jax/data/parser/): `params.msgpack` (flax.serialization bytes of the params) and
-`meta.json` (config, vocabulary, label space, the params' sha256, training figures). A missing,
+`meta.json` (config, vocabulary, label space, the params' sha256, training figures). A
+subfolder `goal/` of the same form, when present, holds a goal-only specialist that serves the
+goal-only mode (`folder_for`). A missing,
 truncated or edited file raises ParserFileError naming the file and what is wrong.
 """
 
@@ -33,8 +35,56 @@ class ParserFileError(RuntimeError):
     """The shipped or given parser files cannot be used."""
 
 
+class _Predictor:
+    """Text -> decoded fields, shared by a single parser and an ensemble (`predict_ids`)."""
+
+    tokenizer: Tokenizer
+    space: LabelSpace
+    max_len: int
+
+    def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        raise NotImplementedError
+
+    def encode(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None]) -> np.ndarray:
+        """Token ids (B, L), L the longest padded length in the batch."""
+        rows = [self.tokenizer.encode_episode(g, s, self.max_len)
+                for g, s in zip(goals, steps)]
+        out = np.zeros((len(rows), max(len(r) for r in rows)), np.int32)
+        for i, r in enumerate(rows):
+            out[i, :len(r)] = r
+        return out
+
+    def predict(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None],
+                batch_size: int = 256) -> tuple[list[dict[str, str]], np.ndarray]:
+        """Field values (strings, as labels.field_values) and joint probabilities per text.
+
+        Texts are grouped by padded length so each batch compiles once per length bucket."""
+        if len(goals) != len(steps):
+            raise ValueError(f"{len(goals)} goals but {len(steps)} step lists")
+        ids_all = [self.tokenizer.encode_episode(g, s, self.max_len)
+                   for g, s in zip(goals, steps)]
+        values: list[dict[str, str] | None] = [None] * len(goals)
+        probs = np.zeros(len(goals), np.float64)
+        by_len: dict[int, list[int]] = {}
+        for i, r in enumerate(ids_all):  # padding is masked: coarser buckets, fewer compiles
+            by_len.setdefault(_bucket(len(r), self.max_len), []).append(i)
+        for length, members in sorted(by_len.items()):
+            rows = min(batch_size, max(8, 1 << (len(members) - 1).bit_length()))
+            for k in range(0, len(members), rows):
+                chunk = members[k:k + rows]
+                ids = np.zeros((rows, length), np.int32)
+                ids[:, 0] = 2  # unused rows: a lone <goal>
+                for j, i in enumerate(chunk):
+                    ids[j, :len(ids_all[i])] = ids_all[i]
+                idx, score = self.predict_ids(ids)
+                for j, i in enumerate(chunk):
+                    values[i] = {f: self.space.values[f][int(idx[f][j])] for f in FIELDS}
+                    probs[i] = float(np.exp(score[j]))
+        return values, probs
+
+
 @dataclasses.dataclass(frozen=True)
-class ParserBundle:
+class ParserBundle(_Predictor):
     tokenizer: Tokenizer
     space: LabelSpace
     config: ParserConfig
@@ -52,47 +102,20 @@ class ParserBundle:
             return constrained_decode(space, logp)
         return predict
 
-    def encode(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None]) -> np.ndarray:
-        """Token ids (B, L), L the longest padded length in the batch."""
-        rows = [self.tokenizer.encode_episode(g, s, self.config.max_len)
-                for g, s in zip(goals, steps)]
-        out = np.zeros((len(rows), max(len(r) for r in rows)), np.int32)
-        for i, r in enumerate(rows):
-            out[i, :len(r)] = r
-        return out
+    @property
+    def max_len(self) -> int:
+        return self.config.max_len
+
+    @functools.cached_property
+    def _logp(self):
+        model = Parser(self.config)
+        return jax.jit(lambda params, ids: {f: jax.nn.log_softmax(v) for f, v in
+                                            model.apply({"params": params}, ids).items()})
 
     def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Decoded label indices per field (B,) and joint log-probabilities (B,)."""
         idx, score = self._predict(self.params, jnp.asarray(ids))
         return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)
-
-    def predict(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None],
-                batch_size: int = 256) -> tuple[list[dict[str, str]], np.ndarray]:
-        """Field values (strings, as labels.field_values) and joint probabilities per text.
-
-        Texts are grouped by padded length so each batch compiles once per length bucket."""
-        if len(goals) != len(steps):
-            raise ValueError(f"{len(goals)} goals but {len(steps)} step lists")
-        ids_all = [self.tokenizer.encode_episode(g, s, self.config.max_len)
-                   for g, s in zip(goals, steps)]
-        values: list[dict[str, str] | None] = [None] * len(goals)
-        probs = np.zeros(len(goals), np.float64)
-        by_len: dict[int, list[int]] = {}
-        for i, r in enumerate(ids_all):  # padding is masked: coarser buckets, fewer compiles
-            by_len.setdefault(_bucket(len(r), self.config.max_len), []).append(i)
-        for length, members in sorted(by_len.items()):
-            rows = min(batch_size, max(8, 1 << (len(members) - 1).bit_length()))
-            for k in range(0, len(members), rows):
-                chunk = members[k:k + rows]
-                ids = np.zeros((rows, length), np.int32)
-                ids[:, 0] = 2  # unused rows: a lone <goal>
-                for j, i in enumerate(chunk):
-                    ids[j, :len(ids_all[i])] = ids_all[i]
-                idx, score = self.predict_ids(ids)
-                for j, i in enumerate(chunk):
-                    values[i] = {f: self.space.values[f][int(idx[f][j])] for f in FIELDS}
-                    probs[i] = float(np.exp(score[j]))
-        return values, probs
 
     def save(self, folder: str | Path, info: dict | None = None) -> Path:
         folder = Path(folder)
@@ -104,6 +127,45 @@ class ParserBundle:
         (folder / PARAMS_FILE).write_bytes(blob)
         (folder / META_FILE).write_text(json.dumps(meta, indent=0))
         return folder
+
+
+@dataclasses.dataclass(frozen=True)
+class Ensemble(_Predictor):
+    """Parsers sharing a tokenizer and label space whose log-probabilities are averaged before
+    the constrained decoding (the goal-only mode: a goal specialist + the two-mode parser)."""
+
+    members: tuple[ParserBundle, ...]
+
+    def __post_init__(self):
+        if not self.members:
+            raise ValueError("an ensemble needs at least one parser")
+        for m in self.members[1:]:
+            if m.tokenizer != self.members[0].tokenizer or m.space != self.members[0].space:
+                raise ParserFileError("ensemble members differ in vocabulary or label space")
+
+    @property
+    def tokenizer(self) -> Tokenizer:
+        return self.members[0].tokenizer
+
+    @property
+    def space(self) -> LabelSpace:
+        return self.members[0].space
+
+    @property
+    def max_len(self) -> int:
+        return min(m.config.max_len for m in self.members)
+
+    @functools.cached_property
+    def _decode(self):
+        space = self.space
+        return jax.jit(lambda logp: constrained_decode(space, logp))
+
+    def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        ids = jnp.asarray(ids)
+        logps = [m._logp(m.params, ids) for m in self.members]
+        mean = {f: sum(lp[f] for lp in logps) / len(logps) for f in FIELDS}
+        idx, score = self._decode(mean)
+        return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)
 
 
 def _bucket(n: int, max_len: int) -> int:
@@ -152,7 +214,30 @@ def load(folder: str | Path | None = None) -> ParserBundle:
                         meta.get("info", {}))
 
 
-@functools.lru_cache(maxsize=1)
-def shipped() -> ParserBundle:
-    """The packaged parser, loaded once per process."""
-    return load(None)
+def folder_for(mode: str, folder: str | Path | None = None) -> list[Path]:
+    """The parser folders serving an input mode: for "goal", `<folder>/goal` (a goal-only
+    specialist) and `<folder>` when the specialist exists (they are ensembled); otherwise
+    `<folder>` alone (one model for both modes)."""
+    if mode not in ("goal", "goal+steps"):
+        raise ValueError(f"unknown input mode {mode!r}; known: ('goal', 'goal+steps')")
+    base = Path(folder) if folder is not None else PARSER_DIR
+    if mode == "goal" and (base / "goal" / META_FILE).is_file():
+        return [base / "goal", base]
+    return [base]
+
+
+@functools.lru_cache(maxsize=8)
+def _load_cached(folder: str) -> ParserBundle:
+    return load(folder)
+
+
+@functools.lru_cache(maxsize=8)
+def _shipped(folders: tuple[str, ...]):
+    members = tuple(_load_cached(f) for f in folders)
+    return members[0] if len(members) == 1 else Ensemble(members)
+
+
+def shipped(mode: str = "goal+steps", folder: str | Path | None = None):
+    """The parser (a ParserBundle or an Ensemble) for an input mode, by default the packaged
+    one, loaded once per process."""
+    return _shipped(tuple(str(f) for f in folder_for(mode, folder)))

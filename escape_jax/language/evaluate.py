@@ -26,11 +26,11 @@ FILM_ANCHOR = {"goal+steps": 0.895, "goal": 0.815}
 def evaluate(split: str = "valid_seen", data: str | Path | None = None, goal_only: bool = False,
              bundle: ParserBundle | None = None, limit: int | None = None) -> dict:
     """Per-field accuracy and exact match of the parser on the episodes of a split."""
-    bundle = bundle or shipped()
+    mode = "goal" if goal_only else "goal+steps"
+    bundle = bundle or shipped(mode)
     eps = episodes(load_trajectories(split, data, limit))
     if not eps:
         raise ValueError(f"split {split!r}: no annotated episodes to evaluate")
-    mode = "goal" if goal_only else "goal+steps"
     preds, probs = bundle.predict([e.goal for e in eps],
                                   [None if goal_only else e.steps for e in eps])
     truth = [field_values(e.task_type, e.pddl_params) for e in eps]
@@ -69,10 +69,9 @@ def json_lines(result: dict) -> list[str]:
 def cli_evaluate(split: str = "valid_seen", data: str | None = None, goal_only: bool | None = None,
                  as_json: bool = True, parser_dir: str | None = None) -> int:
     """`escape eval parser`: both modes unless goal_only is given; prints JSON lines or a table."""
-    from escape_jax.language.bundle import load
-    bundle = load(parser_dir) if parser_dir else shipped()
     modes = [goal_only] if goal_only is not None else [False, True]
     for g in modes:
+        bundle = shipped("goal" if g else "goal+steps", parser_dir)
         r = evaluate(split, data, goal_only=g, bundle=bundle)
         if as_json:
             print("\n".join(json_lines(r)))

@@ -40,6 +40,7 @@ class TrainConfig:
     seed: int = 0
     limit: int | None = None  # at most this many train trajectories (tests)
     modes: tuple[str, ...] = MODES
+    stop_after: int | None = None  # stop after this many epochs of the `epochs`-long schedule
 
     @classmethod
     def tiny(cls, **kw) -> "TrainConfig":
@@ -108,8 +109,12 @@ def _loss_fn(model, smoothing, sizes):
 
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
           data: str | Path | None = None, out_dir: str | Path | None = None,
-          log: Callable[[str], None] | None = print) -> ParserBundle:
-    """Train a parser on `load_trajectories('train', data)`; save it to out_dir if given."""
+          log: Callable[[str], None] | None = print,
+          init: ParserBundle | None = None) -> ParserBundle:
+    """Train a parser on `load_trajectories('train', data)`; save it to out_dir if given.
+
+    With `init`, training continues from that parser's params (its tokenizer, labels and
+    config are kept; model_cfg is ignored) with a fresh optimiser and schedule."""
     cfg = cfg or TrainConfig.default()
     model_cfg = model_cfg or ParserConfig.default()
     t0 = time.time()
@@ -118,15 +123,20 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     if not eps:
         raise ValueError("no training episodes (trajectories without turk_annotations?)")
     texts = [e.goal for e in eps] + [s for e in eps for s in e.steps]
-    tokenizer = build_tokenizer(texts, cfg.min_count)
-    space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
-    model_cfg = dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
-                                    field_sizes=tuple(space.sizes().items()))
+    if init is not None:
+        tokenizer, space, model_cfg = init.tokenizer, init.space, init.config
+    else:
+        tokenizer = build_tokenizer(texts, cfg.min_count)
+        space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
+        model_cfg = dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
+                                        field_sizes=tuple(space.sizes().items()))
     xs, ys = make_examples(eps, tokenizer, space, model_cfg.max_len, cfg.modes)
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(cfg.seed)
     key, init_key = jax.random.split(key)
     params = jax.jit(model.init)(init_key, jnp.zeros((1, 32), jnp.int32))["params"]
+    if init is not None:
+        params = jax.tree_util.tree_map(jnp.asarray, init.params)
     steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
                           np.unique([len(x) for x in xs], return_counts=True)[1])
     total_steps = steps_per_epoch * cfg.epochs
@@ -148,7 +158,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
 
     rng = np.random.default_rng(cfg.seed)
     history = []
-    for epoch in range(cfg.epochs):
+    for epoch in range(cfg.stop_after or cfg.epochs):
         te, ls, accs, ns = time.time(), [], [], []
         for ids, y, w in _batches(xs, ys, cfg.batch_size, rng):
             key, sub = jax.random.split(key)
@@ -178,19 +188,29 @@ def param_count(params) -> int:
 
 
 
-def shipped_recipe() -> tuple[TrainConfig, ParserConfig]:
-    """The configuration the shipped parser (escape_jax/data/parser) was trained with."""
-    return (TrainConfig(epochs=5, learning_rate=3e-3),
-            ParserConfig(d_model=96, mlp_dim=192, max_len=192))
+def shipped_recipe() -> dict[str, list[tuple[TrainConfig, ParserConfig]]]:
+    """How the shipped parsers (escape_jax/data/parser) were trained, stage by stage (a later
+    stage continues from the previous one's params): the two-mode parser in `.`, the goal-only
+    specialist in `goal/` (ensembled with the first in the goal-only mode)."""
+    model = ParserConfig(d_model=96, mlp_dim=192, max_len=192)
+    return {
+        ".": [(TrainConfig(epochs=5, learning_rate=3e-3, stop_after=3), model)]
+             + [(TrainConfig(epochs=2, learning_rate=1e-3, warmup_steps=50), model)] * STAGE2,
+        "goal": [(TrainConfig(epochs=10, learning_rate=3e-3, modes=("goal",)),
+                  dataclasses.replace(model, max_len=64))],
+    }
 
 
-def cli_train(out_dir: str, data: str | None = None, epochs: int | None = None,
-              seed: int = 0) -> int:
-    """`escape train parser --out DIR [--data PATH] [--epochs N] [--seed S]`: retrains the
-    shipped parser's recipe and saves it to DIR (load it with --parser-dir DIR)."""
-    cfg, model_cfg = shipped_recipe()
-    cfg = dataclasses.replace(cfg, seed=seed, **({"epochs": epochs} if epochs else {}))
-    bundle = train(cfg, model_cfg, data=data, out_dir=out_dir)
-    print(f"saved parser to {out_dir} ({param_count(bundle.params)} params, "
-          f"{bundle.info['train_seconds']:.0f}s)")
+STAGE2 = 0
+
+
+def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
+    """`escape train parser --out DIR [--data PATH] [--seed S]`: retrains the shipped parsers'
+    recipe into DIR and DIR/goal (use them with --parser-dir DIR)."""
+    for sub, stages in shipped_recipe().items():
+        bundle = None
+        for cfg, model_cfg in stages:
+            bundle = train(dataclasses.replace(cfg, seed=seed), model_cfg, data=data,
+                           out_dir=Path(out_dir) / sub, init=bundle)
+        print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
     return 0
