@@ -164,22 +164,8 @@ def _pattern(tex, s, t):
     return out
 
 
-def _once(fn, x):
-    """fn(x) for an f32 array x, its results computed into memory before anything reads them.
-
-    XLA's CPU compiler drops `optimization_barrier` and fuses cheap producers into each of their
-    consumers, so the per-pixel shading would be redone for every output and RGB byte (about
-    4x the work). Results leaving a while loop are always materialised; its trip count (one) is
-    only known at run time and the body depends on the counter, so XLA keeps the loop.
-    """
-    init = jax.tree.map(lambda sd: jnp.zeros(sd.shape, sd.dtype), jax.eval_shape(fn, x))
-    trips = 1 + jnp.isnan(x.reshape(-1)[0]).astype(jnp.int32)
-    body = lambda c: (c[0] + 1, fn(x + c[0].astype(x.dtype) * 0.0))
-    return jax.lax.while_loop(lambda c: c[0] < trips, body, (jnp.int32(0), init))[1]
-
-
 def _box_tables(prims: Primitives, obj_type):
-    """Flat per-box lookup tables (f32, exact) for the per-pixel gathers of `_finish`."""
+    """Flat per-box lookup tables for the per-pixel gathers of `_finish`."""
     class_of = jnp.asarray(type_tables()["class_of"])
     cls = class_of[obj_type[prims.obj]]
     rgb8 = jnp.round(jnp.clip(prims.color, 0.0, 1.0) * 255.0).astype(jnp.int32)
@@ -192,8 +178,8 @@ def _box_tables(prims: Primitives, obj_type):
 def _finish(prims: Primitives, obj_type, key, cam: Camera, cfg: SimConfig, light_dir, light_tint,
             ambient) -> Frame:
     """Frame from the per-pixel winning key: exact depth from the face plane, then shading."""
-    packed, obj, sem, depth = _once(
-        lambda k: _pixel_values(prims, obj_type, k, cam, cfg, light_dir, light_tint, ambient), key)
+    packed, obj, sem, depth = _pixel_values(prims, obj_type, key, cam, cfg, light_dir,
+                                            light_tint, ambient)
     # little-endian bytes of r | g << 8 | b << 16 are r, g, b, 0
     rgb = jax.lax.bitcast_convert_type(packed, jnp.uint8)[..., :3]
     return Frame(rgb=rgb, instance=obj, semantic=sem, depth=depth)
