@@ -29,6 +29,7 @@ WALL_H = 2.6
 AGENT_RADIUS = 0.2        # a cell is blocked when furniture comes closer than this
 BLOCK_BELOW = 1.3         # only volumes starting below this height block walking
 MAX_ATTEMPTS = 40
+LOW_INSIDE = 0.3          # openable interiors below this height hold no task objects
 _TB = cat.type_tables()
 
 
@@ -345,8 +346,12 @@ def _find_spot(sb, t, made, rng, occupied, xz, cfg, avoid, required, occ):
     tid = cat.TYPE_ID[t]
     cands = [r for r in made if _TB["can_contain"][cat.TYPE_ID[sb.objs[r.idx].type_name], tid]
              and sb.objs[r.idx].type_name not in avoid and r.clearance >= sy]
-    if required:   # drawers only show their front strip: keep task objects out of them
-        cands = [r for r in cands if sb.objs[r.idx].type_name != "Drawer"] or cands
+    if required:
+        # drawers only show their front strip, and floor-level cupboards are at the edge of
+        # the camera's 1.5 m reach: keep task objects out of both
+        keep = [r for r in cands if sb.objs[r.idx].type_name != "Drawer"
+                and not (r.front is not None and sb.objs[r.idx].surf_lo[1] < LOW_INSIDE)]
+        cands = keep or cands
     order = rng.permutation(len(cands))
     for k in order:
         r = cands[k]
