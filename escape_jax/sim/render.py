@@ -326,8 +326,8 @@ def _slot_owner(cs, j):
 
 
 def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
-                  frame_chunk: int = DEFAULT_FRAME_CHUNK,
-                  with_stats: bool = False) -> Callable[..., Frame]:
+                  frame_chunk: int = DEFAULT_FRAME_CHUNK, with_stats: bool = False,
+                  batch_as_map: bool = True) -> Callable[..., Frame]:
     """The fast renderer for `cfg`: `render(prims, cam, light_dir, light_tint, ambient,
     obj_type) -> Frame`, pure, jittable and vmappable.
 
@@ -335,6 +335,10 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
     half-row per inner pass; both only trade speed, never exactness. Yaw must be a multiple of
     90 degrees (it is snapped); use `render_reference` for other yaws. `with_stats=True` makes
     it return (Frame, {frame_passes, row_passes, frustum_boxes}) for benchmarks and tests.
+
+    Under `vmap` (with `batch_as_map`) the frames of a batch are rendered one after another
+    (`lax.map`): each then runs only the passes it needs and its buffers stay in cache, where a
+    batched while loop would run every frame for the batch's worst view (measured ~2x slower).
     """
     if row_chunk < 1 or frame_chunk < 1:
         raise ValueError(f"chunks must be >= 1, got row_chunk={row_chunk} "
@@ -475,7 +479,21 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
             return frame, dict(frame_passes=n_frames, row_passes=n_rows, frustum_boxes=n_frame)
         return frame
 
-    return render
+    if not batch_as_map:
+        return render
+
+    @jax.custom_batching.custom_vmap
+    def mapped(prims, cam, light_dir, light_tint, ambient, obj_type):
+        return render(prims, cam, light_dir, light_tint, ambient, obj_type)
+
+    @mapped.def_vmap
+    def _batched(axis_size, in_batched, *args):
+        full = [jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + x.shape),
+                             a, ib) for a, ib in zip(args, in_batched)]
+        out = jax.lax.map(lambda a: mapped(*a), tuple(full))
+        return out, jax.tree.map(lambda _: True, out)
+
+    return mapped
 
 
 def candidate_counts(prims: Primitives, cam: Camera, cfg: SimConfig) -> jax.Array:

@@ -240,6 +240,12 @@ def test_jit_and_vmap_agree_with_single_calls_and_frames_are_deterministic():
     rep = lambda x: jnp.broadcast_to(x, (B,) + x.shape)
     batch = jax.tree.map(np.asarray, fast(ps, cs, rep(sc.light_dir), rep(sc.light_tint),
                                           rep(sc.ambient), rep(sc.obj_type)))
+    # unbatched lighting and types (in_axes None) give the same frames
+    partly = jax.jit(jax.vmap(R.make_renderer(CFG), in_axes=(0, 0, None, None, None, None)))
+    part = jax.tree.map(np.asarray, partly(ps, cs, sc.light_dir, sc.light_tint, sc.ambient,
+                                           sc.obj_type))
+    for name in ("rgb", "instance", "semantic", "depth"):
+        np.testing.assert_array_equal(getattr(part, name), getattr(batch, name))
     for i, s in enumerate(states):
         one = jax.tree.map(np.asarray, single(s))
         again = jax.tree.map(np.asarray, single(s))
