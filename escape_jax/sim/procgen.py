@@ -28,7 +28,8 @@ CELL = 0.25
 WALL_H = 2.6
 AGENT_RADIUS = 0.2        # a cell is blocked when furniture comes closer than this
 BLOCK_BELOW = 1.3         # only volumes starting below this height block walking
-MAX_ATTEMPTS = 40
+MAX_ATTEMPTS = 40         # layouts tried per scene
+TASK_ATTEMPTS = 8         # tasks tried per episode
 LOW_INSIDE = 0.3          # openable interiors below this height hold no task objects
 _TB = cat.type_tables()
 
@@ -410,10 +411,17 @@ def generate_episode(room_type: str, seed: int, cfg: SimConfig, *, task_type: st
 
     _check_room(room_type)
     rng = np.random.default_rng([int(seed), 7919, rooms.ROOM_TYPES.index(room_type)])
-    spec = taskgen.sample_task(room_type, rng, task_type=task_type)
-    scene, info = generate_scene(room_type, seed, cfg, require=spec.require,
-                                 require_furniture=spec.require_furniture,
-                                 avoid_parent=spec.avoid_parent)
+    for _ in range(TASK_ATTEMPTS):     # a task whose objects fit nowhere is drawn again
+        spec = taskgen.sample_task(room_type, rng, task_type=task_type)
+        try:
+            scene, info = generate_scene(room_type, seed, cfg, require=spec.require,
+                                         require_furniture=spec.require_furniture,
+                                         avoid_parent=spec.avoid_parent)
+            break
+        except GenerationError:
+            continue
+    else:
+        raise GenerationError(f"no {room_type} episode for seed {seed} in {TASK_ATTEMPTS} tasks")
     taskgen.check_task(spec, info)
     info.extra["goal"] = spec.goal
     dirty = ()
