@@ -47,8 +47,7 @@ def main(argv=None) -> int:
             goals = [e.goal for e in sub]
             steps = [list(e.steps) if mode == "goal+steps" else None for e in sub]
             ids = bundle.encode(goals, steps)
-            model = _time(lambda: jax.block_until_ready(bundle._predict(bundle.params, ids)),
-                          args.repeats)
+            model = _time(lambda: bundle.predict_ids(ids), args.repeats)
             full = _time(lambda: parse_many(goals, steps, parser_dir=args.parser_dir),
                          args.repeats)
             common = {"mode": mode, "batch": b, "tokens": int(ids.shape[1]), "device": device}
@@ -57,8 +56,9 @@ def main(argv=None) -> int:
             print(json.dumps({"name": "parser_parse_throughput", "value": b / full,
                               "unit": "instructions/s", **common}))
         print(json.dumps({"name": "parser_params", "mode": mode, "unit": "count",
-                          "value": int(sum(np.prod(x.shape)
-                                           for x in jax.tree_util.tree_leaves(bundle.params)))}))
+                          "value": int(sum(np.prod(x.shape) for m in getattr(bundle, "members",
+                                                                                 (bundle,))
+                                           for x in jax.tree_util.tree_leaves(m.params)))}))
     return 0
 
 
