@@ -203,7 +203,14 @@ OTHER_CLASS = CLASS_ID["Other"]
 
 MOVABLE_RECEPTACLES = frozenset({"Bowl", "Box", "Cup", "Mug", "Plate", "Pan", "Pot"})
 OPENABLE = frozenset({"Fridge", "Cabinet", "Microwave", "Drawer", "Safe", "Box"})
+# What the simulator lets you open: ALFRED's six plus the laptop (THOR opens and closes it).
+OPENABLE_SIM = OPENABLE | {"Laptop"}
 RECEPTACLES = frozenset(RECEPTACLE_OBJECTS)
+# THOR's PutObject is more permissive than ALFRED's goal table: general-purpose receptacles take
+# any pickupable (experts put knives in fridges and cabinets); these keep their own lists.
+SPECIFIC_RECEPTACLES = frozenset({"CoffeeMachine", "Toaster", "StoveBurner", "TowelHolder",
+                                  "HandTowelHolder", "ToiletPaperHanger", "LaundryHamper",
+                                  "Cup", "Mug", "Bowl", "Plate", "Pan", "Pot", "TVStand"})
 PICKUPABLE = frozenset().union(*RECEPTACLE_OBJECTS.values())
 # ToggleObjectOn/Off targets: lamps (the look task), the microwave (heat) and the faucet (clean).
 TOGGLEABLE_ALL = TOGGLEABLE | {"Microwave", "Faucet", "CoffeeMachine", "Toaster", "Television",
@@ -236,7 +243,8 @@ def class_of_type(type_name: str) -> int:
 def type_tables() -> dict[str, np.ndarray]:
     """Lookup arrays indexed by sim type id (cached; convert with jnp.asarray where needed).
 
-    `can_contain[r, o]` is ALFRED's receptacle compatibility (receptacle type r accepts type o).
+    `can_contain[r, o]` is ALFRED's receptacle compatibility (receptacle type r accepts type o);
+    `can_put` is what the PutObject action accepts (THOR's looser rule, see SPECIFIC_RECEPTACLES).
     """
     n = NUM_SIM_TYPES
 
@@ -247,6 +255,9 @@ def type_tables() -> dict[str, np.ndarray]:
     for rec, objs in RECEPTACLE_OBJECTS.items():
         for o in objs:
             can_contain[TYPE_ID[rec], TYPE_ID[o]] = True
+    can_put = can_contain.copy()
+    for rec in RECEPTACLES - SPECIFIC_RECEPTACLES:
+        can_put[TYPE_ID[rec]] |= flag(PICKUPABLE)
     slice_type = np.full(n, -1, dtype=np.int32)
     for whole, piece in SLICE_OF.items():
         slice_type[TYPE_ID[whole]] = TYPE_ID[piece]
@@ -254,7 +265,7 @@ def type_tables() -> dict[str, np.ndarray]:
         "class_of": np.array([class_of_type(t) for t in SIM_TYPES], dtype=np.int32),
         "pickupable": flag(PICKUPABLE),
         "receptacle": flag(RECEPTACLES),
-        "openable": flag(OPENABLE),
+        "openable": flag(OPENABLE_SIM),
         "toggleable": flag(TOGGLEABLE_ALL),
         "sliceable": flag(SLICEABLE_ALL),
         "heatable": flag(HEATABLE),
@@ -262,6 +273,7 @@ def type_tables() -> dict[str, np.ndarray]:
         "cleanable": flag(CLEANABLE),
         "knife": flag(KNIVES),
         "movable_receptacle": flag(MOVABLE_RECEPTACLES),
-        "can_contain": can_contain,
+        "can_contain": can_contain,   # ALFRED's goal table
+        "can_put": can_put,           # what PutObject accepts
         "slice_type": slice_type,
     }

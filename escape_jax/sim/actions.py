@@ -103,18 +103,23 @@ def resolve_mask(state: WorldState, mask: jax.Array, instance: jax.Array) -> tup
 
 
 def object_distance(state: WorldState, obj: jax.Array, camera_height: float) -> jax.Array:
-    """Distance from the camera to the nearest point of the object's bounding box."""
-    cam = camera(state, camera_height).pos
+    """Horizontal distance from the agent to the nearest point of the object's bounding box.
+
+    THOR's visibility distance is a cylinder around the agent's vertical axis, so height does
+    not count (replaying ALFRED's experts confirms it: 46 valid_seen interactions between 1.5 m
+    in 3D and 1.5 m horizontally succeed in THOR).
+    """
+    del camera_height
     half = state.scene.obj_half[obj]
     pos = state.obj_pos[obj]
-    lo = pos - half * jnp.array([1.0, 0.0, 1.0])
-    hi = pos + half * jnp.array([1.0, 2.0, 1.0])
-    nearest = jnp.clip(cam, lo, hi)
-    return jnp.linalg.norm(cam - nearest)
+    xz = jnp.array([0, 2])
+    nearest = jnp.clip(state.agent_xz, pos[xz] - half[xz], pos[xz] + half[xz])
+    return jnp.linalg.norm(state.agent_xz - nearest)
 
 
 def _placement(state: WorldState, recep: jax.Array, obj: jax.Array) -> jax.Array:
-    """Where a put object lands: the free-most of 3x3 spots on the receptacle's surface."""
+    """Where a put object lands: of 3x3 spots on the receptacle's surface, the free one nearest
+    the agent (THOR drops it where the agent sees it), else the free-most one."""
     sc = state.scene
     lo, hi = sc.surf_lo[recep], sc.surf_hi[recep]
     f = jnp.array([0.5, 0.25, 0.75])
@@ -125,8 +130,8 @@ def _placement(state: WorldState, recep: jax.Array, obj: jax.Array) -> jax.Array
     others = (state.obj_parent == recep) & state.obj_active & (jnp.arange(sc.obj_type.shape[0]) != obj)
     d = jnp.linalg.norm(spots[:, None, [0, 2]] - state.obj_pos[None, :, [0, 2]], axis=-1)
     d = jnp.min(jnp.where(others[None, :], d, 1e3), axis=1)               # [9]
-    # prefer the centre unless it is taken (ties resolved by order: centre first)
-    return spots[jnp.argmax(jnp.where(d > 0.12, 1e3, d))]
+    near = jnp.linalg.norm(spots[:, jnp.array([0, 2])] - state.agent_xz[None, :], axis=-1)
+    return spots[jnp.argmax(jnp.where(d > 0.12, 1e3 - near, d))]
 
 
 def _move_with_contents(state: WorldState, obj: jax.Array, new_pos: jax.Array) -> jax.Array:
@@ -183,7 +188,7 @@ def apply_action(state: WorldState, action: jax.Array, mask: jax.Array, instance
         err((~down_ok, E_LOOK_DOWN)),
         err(*base, (~tb["pickupable"][ttype], E_NOT_PICKUP), (has_held, E_HAND_FULL)),
         err((~has_held, E_HAND_EMPTY), *base, (~tb["receptacle"][ttype], E_NOT_RECEP),
-            (~tb["can_contain"][ttype, htype], E_INCOMPATIBLE),
+            (~tb["can_put"][ttype, htype], E_INCOMPATIBLE),
             (tb["openable"][ttype] & ~is_open, E_RECEP_CLOSED)),
         err(*base, (~tb["openable"][ttype], E_NOT_OPENABLE), (is_open, E_ALREADY_OPEN)),
         err(*base, (~tb["openable"][ttype], E_NOT_OPENABLE), (~is_open, E_ALREADY_CLOSED)),

@@ -126,6 +126,7 @@ def write_records(root: str | Path, records, total: int | None = None) -> Path:
                 arrays[k] = getattr(rec, k)
             np.savez_compressed(root / name, meta=np.asarray(json.dumps(rec.meta)), **arrays)
             idx.write(json.dumps({"file": name, "length": rec.length, **rec.meta}) + "\n")
+            idx.flush()  # an interrupted writer leaves a consistent index
             bar.update(1, steps=rec.length)
     return root
 
@@ -143,6 +144,21 @@ def read_record(path: str | Path) -> Record:
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
         raise ValueError(f"{path}: not a readable trajectory record ({e})") from None
     return Record(meta=meta, scene=scene, dynamic=dynamic, **rest)
+
+
+def rebuild_index(root: str | Path) -> int:
+    """Rewrite `index.jsonl` from the record files themselves (after an interrupted writer);
+    unreadable files are left out. Returns the number of records indexed."""
+    root = Path(root)
+    rows = []
+    for f in sorted(root.glob("[0-9]*.npz")):
+        try:
+            rec = read_record(f)
+        except ValueError:
+            continue
+        rows.append(json.dumps({"file": f.name, "length": rec.length, **rec.meta}))
+    (root / "index.jsonl").write_text("".join(r + "\n" for r in rows))
+    return len(rows)
 
 
 class TrajectoryDataset:

@@ -85,14 +85,17 @@ def test_put_rules_and_closed_receptacles():
     assert not ok and "already closed" in err
 
 
-def test_incompatible_receptacle():
-    st, _, o = kitchen_state(xz=(1.5, 2.25))
-    st, ok, _ = do(st, "PickupObject", o["knife"])
+def test_receptacle_compatibility():
+    st, _, o = kitchen_state(xz=(1.25, 2.25))
+    st, ok, _ = do(st, "PickupObject", o["apple"])
     assert ok
-    st, ok, _ = do(st, "OpenObject", o["microwave"])
-    assert ok
-    _, ok, err = do(st, "PutObject", o["microwave"])
+    _, ok, err = do(st, "PutObject", o["mug"])          # a mug takes cutlery, not apples
     assert not ok and "does not accept" in err
+    st, _, _ = kitchen_state(xz=(1.5, 2.25))
+    st, _, _ = do(st, "PickupObject", o["knife"])
+    st, ok, _ = do(st, "OpenObject", o["microwave"])
+    st, ok, _ = do(st, "PutObject", o["microwave"])     # THOR's looser rule: knives go anywhere
+    assert ok and int(st.obj_parent[o["knife"]]) == o["microwave"]
 
 
 def test_heat_in_microwave():
