@@ -61,22 +61,33 @@ def cmd_sim_render(a) -> int:
 def cmd_alfred_build(a) -> int:
     from escape_jax.alfred.scenes import build_all
 
-    return build_all(data=a.data, layouts=a.layouts, out=a.out, split=a.split, limit=a.limit,
-                     as_json=a.json)
+    summary = build_all(data=a.data, layouts=a.layouts, out=a.out or "runs/alfred_scenes",
+                        split=a.split, limit=a.limit)
+    print(json.dumps(summary) if a.json else json.dumps(summary, indent=1))
+    return 0
 
 
 def cmd_alfred_replay(a) -> int:
-    from escape_jax.alfred.replay import main as replay_main
+    from escape_jax.alfred.replay import run
 
-    return replay_main(data=a.data, layouts=a.layouts, split=a.split, limit=a.limit,
-                       as_json=a.json)
+    rep = run(split=a.split, data=a.data, layouts=a.layouts, limit=a.limit, pool=a.pool,
+              stride=a.stride, progress=not a.json)
+    if a.json:
+        _print_json(rep["metrics"])
+    else:
+        for f in rep["failures"]:
+            print(f"FAIL {f}")
+        for m in rep["metrics"]:
+            extra = f" ({m['action']})" if "action" in m else ""
+            print(f"{m['name']}{extra}: {m['value']:.3f} (n={m.get('n', '?')})")
+    return 0
 
 
 def cmd_expert(a) -> int:
     from escape_jax.expert.run import main as expert_main
 
     return expert_main(data=a.data, layouts=a.layouts, split=a.split, limit=a.limit,
-                       as_json=a.json, procedural=a.procedural)
+                       as_json=a.json, procedural=a.procedural, stride=a.stride)
 
 
 # -- language -----------------------------------------------------------------------------
@@ -182,6 +193,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_alfred_build)
     rp = al.add_parser("replay", help="replay the expert trajectories; report fidelity")
     _data_args(rp)
+    rp.add_argument("--stride", type=int, default=1, help="replay every N-th trajectory")
+    rp.add_argument("--pool", action="store_true",
+                    help="build each scene from all vendored trajectories of its floor plan")
     rp.set_defaults(fn=cmd_alfred_replay)
 
     co = al.add_parser("collect", help="replay expert trajectories into a training dataset")
@@ -194,7 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("expert", help="the full-knowledge expert planner")
     _data_args(ex)
     ex.add_argument("--procedural", type=int, default=0,
-                    help="also solve this many procedural episodes")
+                    help="also solve this many procedural episodes (--limit 0: only those)")
+    ex.add_argument("--stride", type=int, default=1,
+                    help="every N-th trajectory (the files are grouped by task type)")
     ex.set_defaults(fn=cmd_expert)
 
     pa = sub.add_parser("parse", help="parse an instruction into task parameters and subgoals")
