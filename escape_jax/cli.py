@@ -94,20 +94,26 @@ def cmd_expert(a) -> int:
 def cmd_parse(a) -> int:
     from escape_jax.language import cli_parse
 
-    return cli_parse(a.text, steps=a.step or None, as_json=a.json)
+    return cli_parse(a.text, steps=a.step or None, as_json=a.json, parser_dir=a.parser_dir)
 
 
 def cmd_eval_parser(a) -> int:
-    from escape_jax.language.evaluate import main as eval_main
+    from escape_jax.language import cli_evaluate
 
-    return eval_main(split=a.split, data=a.data, goal_only=a.goal_only, as_json=a.json,
-                     limit=a.limit)
+    mode = True if a.goal_only else (False if a.with_steps else None)
+    return cli_evaluate(a.split, a.data, mode, a.json, a.parser_dir)
+
+
+def cmd_eval_templates(a) -> int:
+    from escape_jax.language.templates import cli_agreement
+
+    return cli_agreement(a.split, a.data, a.json)
 
 
 def cmd_train_parser(a) -> int:
-    from escape_jax.language.train import main as train_main
+    from escape_jax.language.train import cli_train
 
-    return train_main(out=a.out, seed=a.seed, epochs=a.epochs)
+    return cli_train(a.out, a.data, a.seed)
 
 
 # -- perception ---------------------------------------------------------------------------
@@ -217,14 +223,20 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("text")
     pa.add_argument("--step", action="append", help="a step-by-step instruction (repeatable)")
     pa.add_argument("--json", action="store_true")
+    pa.add_argument("--parser-dir", default=None, help="trained parser files (default: shipped)")
     pa.set_defaults(fn=cmd_parse)
 
     ev = sub.add_parser("eval", help="evaluate a component").add_subparsers(dest="cmd",
                                                                            required=True)
-    ep = ev.add_parser("parser", help="instruction-parser accuracy")
+    ep = ev.add_parser("parser", help="instruction-parser accuracy (both modes by default)")
     _data_args(ep)
-    ep.add_argument("--goal-only", action="store_true")
+    ep.add_argument("--goal-only", action="store_true", help="only the goal-only mode")
+    ep.add_argument("--with-steps", action="store_true", help="only the goal+steps mode")
+    ep.add_argument("--parser-dir", default=None)
     ep.set_defaults(fn=cmd_eval_parser)
+    et = ev.add_parser("templates", help="subgoal templates against the expert plans")
+    _data_args(et, "train")
+    et.set_defaults(fn=cmd_eval_templates)
     epc = ev.add_parser("perception", help="map mIoU, image mIoU and monitor precision/recall")
     _data_args(epc)
     epc.add_argument("--perception", default=None, help="params folder (default: shipped)")
@@ -235,10 +247,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train a component").add_subparsers(dest="cmd",
                                                                          required=True)
     tp = tr.add_parser("parser", help="train the instruction parser from scratch")
-    tp.add_argument("--out", default=None, help="where to write the weights (default: the "
-                                                "package's shipped copy)")
+    tp.add_argument("--out", required=True, help="folder to write the trained parser to")
+    tp.add_argument("--data", default=None, help="training trajectories (default: vendored train)")
     tp.add_argument("--seed", type=int, default=0)
-    tp.add_argument("--epochs", type=int, default=None)
     tp.set_defaults(fn=cmd_train_parser)
     for name, fn in (("perception", cmd_train_perception), ("monitor", cmd_train_monitor)):
         t = tr.add_parser(name, help=f"train the {name} model on a collected dataset")
