@@ -59,3 +59,20 @@ def test_monitor_training_runs_and_resumes(data, tmp_path):
     resumed = train_monitor(cfg, data, tmp_path / "m2", grid=16, resume=True, quiet=True)
     for a, b in zip(jax.tree.leaves(full.params), jax.tree.leaves(resumed.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_export_and_load_params(runs, tmp_path):
+    from escape_jax.train.checkpoint import export_params, load_params, read_meta
+    from escape_jax.train.perception import compiled_step, init_state
+    from escape_jax.model.config import MappingConfig
+
+    root, full, _ = runs
+    mcfg = MappingConfig.tiny()
+    like = init_state(mcfg, CFG, compiled_step(mcfg, CFG)[1])
+    out = export_params(root / "full", tmp_path / "shipped", like)
+    params, meta = load_params(out, like.params)
+    assert read_meta(out)["step"] == 4 and meta["kind"] == "perception"
+    for a, b in zip(jax.tree.leaves(full.params), jax.tree.leaves(params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        load_params(tmp_path / "nowhere", like.params)

@@ -1,0 +1,51 @@
+"""Export trained runs into the package's shipped checkpoints (parameters only).
+
+    python -m escape_jax.train.export runs/perception_cpu runs/monitor_cpu
+
+writes `escape_jax/data/checkpoints/{perception_cpu,monitor_cpu}/` with a `meta.json` that
+records the configs, the data and the step, which is what `escape eval perception` loads.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import orbax.checkpoint as ocp
+
+from escape_jax.model.config import MappingConfig
+from escape_jax.train.checkpoint import SHIPPED, CheckpointError, export_params
+from escape_jax.train.config import MonitorTrainConfig, PerceptionTrainConfig
+
+
+def run_meta(workdir: str | Path) -> dict:
+    """The meta JSON of a training workdir's latest checkpoint."""
+    mgr = ocp.CheckpointManager(Path(workdir).resolve() / "checkpoints")
+    step = mgr.latest_step()
+    if step is None:
+        raise CheckpointError(f"{workdir}: no checkpoint")
+    meta = mgr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+    mgr.close()
+    return meta
+
+
+def export(workdir: str | Path) -> Path:
+    meta = run_meta(workdir)
+    if meta["kind"] == "perception":
+        from escape_jax.train.perception import compiled_step, init_state
+
+        tcfg = PerceptionTrainConfig(**meta["train"])
+        mcfg = MappingConfig(**meta["mapping"])
+        like = init_state(mcfg, tcfg, compiled_step(mcfg, tcfg)[1])
+        return export_params(workdir, SHIPPED / f"perception_{tcfg.mapping}", like)
+    if meta["kind"] == "monitor":
+        from escape_jax.train.monitor import compiled_monitor
+
+        cfg = MonitorTrainConfig(**meta["train"])
+        return export_params(workdir, SHIPPED / "monitor_cpu", compiled_monitor(cfg)[2](cfg.seed))
+    raise CheckpointError(f"{workdir}: unknown run kind {meta['kind']!r}")
+
+
+if __name__ == "__main__":
+    for w in sys.argv[1:]:
+        print(f"exported {w} -> {export(w)}")
