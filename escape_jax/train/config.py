@@ -56,6 +56,7 @@ class MonitorTrainConfig:
     warmup: int = 50
     weight_decay: float = 0.01
     clip: float = 1.0
+    pos_weight: float = 30.0      # positives are rare: ~1 (frame, class) pair in 500
     checkpoint_every: int = 250
     log_every: int = 10
     seed: int = 0

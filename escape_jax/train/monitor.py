@@ -56,7 +56,7 @@ def compiled_monitor(cfg: MonitorTrainConfig):
 
     def step(state: MonitorState, batch):
         def loss_fn(params):
-            return weighted_bce(logits_fn(params, batch), batch["monitor"], 1.0)
+            return weighted_bce(logits_fn(params, batch), batch["monitor"], cfg.pos_weight)
 
         loss, grads = jax.value_and_grad(loss_fn)(state.params)
         updates, opt = tx.update(grads, state.opt_state, state.params)
