@@ -240,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     epc = ev.add_parser("perception", help="map mIoU, image mIoU and monitor precision/recall")
     _data_args(epc)
     epc.add_argument("--perception", default=None, help="params folder (default: shipped)")
-    epc.add_argument("--monitor", default=None, help="params folder (default: shipped)")
+    epc.add_argument("--monitor", default=None,
+                     help="params folder (default: shipped; 'none' skips the monitor)")
     epc.add_argument("--frames", type=int, default=32, help="frames scanned per trajectory")
     epc.set_defaults(fn=cmd_eval_perception)
 

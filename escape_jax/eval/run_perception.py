@@ -88,7 +88,7 @@ def main(split: str, data=None, layouts=None, limit: int | None = 40, as_json: b
               "n": res["n"], "frames": frames},
              {"name": "image_miou", "split": split, "value": res["image_miou"], "unit": "mIoU",
               "n": res["n"], "frames": frames}]
-    if monitor or (SHIPPED / "monitor_cpu").exists():
+    if monitor != "none" and (monitor or (SHIPPED / "monitor_cpu").exists()):
         mparams, cfg = load_monitor(monitor)
         sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), mcfg.grid_size)
         for k in ("precision", "recall", "f1"):
