@@ -17,7 +17,7 @@ import jax.numpy as jnp
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
-from escape_jax.sim.state import WorldState, camera, cell_of
+from escape_jax.sim.state import WorldState, cell_of
 
 ACTIONS = (
     "MoveAhead_25", "RotateLeft_90", "RotateRight_90", "LookUp_15", "LookDown_15",
