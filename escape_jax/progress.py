@@ -9,9 +9,11 @@ import time
 class Progress:
     """`with Progress(total, "label") as p: ... p.update(1, loss=0.3)`."""
 
-    def __init__(self, total: int | None, label: str = "", stream=None, every: float = 0.5):
+    def __init__(self, total: int | None, label: str = "", stream=None, every: float = 0.5,
+                 quiet: bool = False):
         self.total, self.label, self.n = total, label, 0
         self.stream = stream or sys.stderr
+        self.quiet = quiet
         self.every, self.t0, self.last = every, time.perf_counter(), 0.0
         self.fields: dict[str, float] = {}
 
@@ -19,6 +21,8 @@ class Progress:
         return self
 
     def __exit__(self, *exc):
+        if self.quiet:
+            return
         self._draw(force=True)
         self.stream.write("\n")
         self.stream.flush()
@@ -30,7 +34,7 @@ class Progress:
 
     def _draw(self, force: bool = False) -> None:
         now = time.perf_counter()
-        if not force and now - self.last < self.every:
+        if self.quiet or (not force and now - self.last < self.every):
             return
         self.last = now
         dt = max(now - self.t0, 1e-9)

@@ -68,7 +68,7 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
     k = cat.NUM_CLASSES
     acc = [np.zeros(k) for _ in range(4)]
     n = len(ds) if limit is None else min(limit, len(ds))
-    with Progress(n, "eval perception", stream=_Null() if quiet else None) as bar:
+    with Progress(n, "eval perception", quiet=quiet) as bar:
         for i in range(n):
             rec = ds[i]
             t = min(frames, rec.length + 1)
@@ -94,11 +94,3 @@ def monitor_scores(pred: np.ndarray, label: np.ndarray) -> dict:
     r = tp / (tp + fn) if tp + fn else 0.0
     f1 = 2 * p * r / (p + r) if p + r else 0.0
     return {"precision": p, "recall": r, "f1": f1, "positives": tp + fn}
-
-
-class _Null:
-    def write(self, *_):
-        pass
-
-    def flush(self):
-        pass

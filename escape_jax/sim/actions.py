@@ -87,6 +87,12 @@ def descendants(state: WorldState, root: jax.Array, depth: int = 3) -> jax.Array
     return out
 
 
+def pixel_counts(instance: jax.Array, n: int) -> jax.Array:
+    """i32[n]: pixels of each object in an instance image (-1 = nothing is not counted)."""
+    return jax.ops.segment_sum(jnp.ones(instance.size, jnp.int32), instance.reshape(-1) + 1,
+                               num_segments=n + 1)[1:]
+
+
 def resolve_mask(state: WorldState, mask: jax.Array, instance: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(target index, found): the top-IoU interactable instance under `mask`, held object excluded."""
     tb = _tables()
@@ -94,7 +100,7 @@ def resolve_mask(state: WorldState, mask: jax.Array, instance: jax.Array) -> tup
     ids = instance.reshape(-1) + 1                        # -1 (nothing) -> bucket 0
     m = mask.reshape(-1).astype(jnp.float32)
     inter = jax.ops.segment_sum(m, ids, num_segments=n + 1)[1:]
-    area = jax.ops.segment_sum(jnp.ones_like(m), ids, num_segments=n + 1)[1:]
+    area = pixel_counts(instance, n).astype(jnp.float32)
     iou = inter / jnp.maximum(area + m.sum() - inter, 1.0)
     ok = (inter > 0) & tb["interactable"][state.scene.obj_type] & state.obj_active
     ok = ok & (jnp.arange(n) != state.held)

@@ -14,15 +14,10 @@ ROOM_TYPES = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 def load_scene(spec: str, cfg: SimConfig, seed: int = 0, split: str = "train"):
     """(WorldState, SceneInfo) for a scene spec; unknown specs raise a ValueError."""
     if spec == "toy":
-        from escape_jax.sim.state import initial_state
-        from escape_jax.sim.toy import toy_kitchen, toy_parents
+        from escape_jax.sim.toy import toy_state
 
-        scene, info, o = toy_kitchen(cfg, seed=seed)
-        st = initial_state(scene, (1.0, 1.0), 0, 30)
-        parent = st.obj_parent
-        for child, par in toy_parents(o).items():
-            parent = parent.at[child].set(par)
-        return st.replace(obj_parent=parent), info
+        state, info, _ = toy_state(cfg, seed=seed)
+        return state, info
     room, _, s = spec.partition(":")
     if room in ROOM_TYPES:
         from escape_jax.sim.procgen import generate_episode

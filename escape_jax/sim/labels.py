@@ -58,8 +58,7 @@ def monitor_label(state: WorldState, instance: jax.Array, action: jax.Array,
     one is too far or too small to matter in practice); navigation actions give all False.
     """
     n = state.obj_active.shape[0]
-    counts = jax.ops.segment_sum(jnp.ones(instance.size, jnp.int32), instance.reshape(-1) + 1,
-                                 num_segments=n + 1)[1:]
+    counts = act.pixel_counts(instance, n)
     k = min(max_objects, n)
     top_counts, cand = jax.lax.top_k(counts, k)
 

@@ -18,7 +18,7 @@ from flax import struct
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
-from escape_jax.sim.actions import object_distance
+from escape_jax.sim.actions import object_distance, pixel_counts
 from escape_jax.sim.state import WorldState
 
 _ID_PREFIX = {"SinkBasin": "Sink|", "BathtubBasin": "Bathtub|",
@@ -75,8 +75,7 @@ def name_match_table() -> np.ndarray:
 def visible_objects(state: WorldState, instance: jax.Array, cfg: SimConfig) -> jax.Array:
     """bool[O]: THOR's `visible`: in the current frame and within the visibility distance."""
     n = state.obj_active.shape[0]
-    counts = jax.ops.segment_sum(jnp.ones(instance.size, jnp.int32), instance.reshape(-1) + 1,
-                                 num_segments=n + 1)[1:]
+    counts = pixel_counts(instance, n)
     dist = jax.vmap(lambda o: object_distance(state, o, cfg.camera_height))(jnp.arange(n))
     return (counts > 0) & (dist <= cfg.visibility_distance)
 

@@ -46,6 +46,18 @@ def toy_kitchen(cfg: SimConfig, seed: int = 0):
     return scene, info, o
 
 
+def toy_state(cfg: SimConfig, xz=(1.0, 1.0), yaw: int = 0, horizon: int = 30, seed: int = 0):
+    """(WorldState, SceneInfo, objects) of the toy kitchen with its objects in their places."""
+    from escape_jax.sim.state import initial_state
+
+    scene, info, o = toy_kitchen(cfg, seed=seed)
+    st = initial_state(scene, xz, yaw, horizon)
+    parent = st.obj_parent
+    for child, par in toy_parents(o).items():
+        parent = parent.at[child].set(par)
+    return st.replace(obj_parent=parent), info, o
+
+
 def toy_parents(o: dict) -> dict:
     """Initial parent receptacles of the toy kitchen's small objects (child -> parent)."""
     return {o["apple"]: o["counter"], o["knife"]: o["counter"], o["mug"]: o["counter"],

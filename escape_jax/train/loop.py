@@ -30,13 +30,6 @@ def data_sharding(num_devices: int | None = None):
     return NamedSharding(mesh, P("batch")), NamedSharding(mesh, P())
 
 
-class _Null:
-    def write(self, *_):
-        pass
-
-    def flush(self):
-        pass
-
 
 def fit(*, name: str, state, step_fn: Callable, batch_fn: Callable[[int], dict], steps: int,
         batch: int, frames_per_batch: int, checkpoint_every: int, log_every: int,
@@ -57,7 +50,7 @@ def fit(*, name: str, state, step_fn: Callable, batch_fn: Callable[[int], dict],
     state = jax.device_put(state, repl)
     start = int(state.step)
     end = steps if stop_after is None else min(steps, stop_after)
-    with Progress(end - start, name, stream=_Null() if quiet else None) as bar:
+    with Progress(end - start, name, quiet=quiet) as bar:
         for step in range(start, end):
             t0 = time.perf_counter()
             state, m = step_fn(state, jax.device_put(batch_fn(step), shard))

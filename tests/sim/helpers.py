@@ -3,19 +3,13 @@
 import jax.numpy as jnp
 
 from escape_jax.config import SimConfig
-from escape_jax.sim.state import initial_state
-from escape_jax.sim.toy import toy_kitchen, toy_parents
+from escape_jax.sim.toy import toy_state
 
 CFG = SimConfig.tiny(resolution=32)
 
 
 def kitchen_state(xz=(1.0, 2.25), yaw=0, horizon=30):
-    scene, info, o = toy_kitchen(CFG)
-    st = initial_state(scene, xz, yaw, horizon)
-    parent = st.obj_parent
-    for child, par in toy_parents(o).items():
-        parent = parent.at[child].set(par)
-    return st.replace(obj_parent=parent), info, o
+    return toy_state(CFG, xz, yaw, horizon)
 
 
 def view_of(obj, res=CFG.resolution):
