@@ -141,7 +141,14 @@ def cmd_train_monitor(a) -> int:
 
     cfg = preset(MonitorTrainConfig, a.preset, **_overrides(a.set))
     grid = MappingConfig.preset("tiny" if a.preset == "tiny" else "cpu").grid_size
-    train_monitor(cfg, a.data, a.workdir, resume=a.resume, grid=grid)
+    perception = source = None
+    if cfg.map_source == "predicted":
+        from escape_jax.eval.run_perception import load_perception
+
+        params, mcfg, _ = load_perception(a.perception)
+        perception, source = (params, mcfg), str(a.perception or "shipped perception_cpu")
+    train_monitor(cfg, a.data, a.workdir, resume=a.resume, grid=grid, perception=perception,
+                  perception_source=source or "")
     print(f"trained monitor ({a.preset}) in {a.workdir}")
     return 0
 
@@ -260,6 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
         t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
         t.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a config field (repeatable)")
+        if name == "monitor":
+            t.add_argument("--perception", default=None,
+                           help="perception params folder whose maps feed the monitor "
+                                "(default: shipped)")
         t.set_defaults(fn=fn)
     return ap
 

@@ -7,7 +7,8 @@ set -euo pipefail
 [ -f runs/data/dev_unseen/index.jsonl ] || escape alfred collect --split dev_unseen --every 4 --limit 40 --out runs/data/dev_unseen
 RESUME=$([ -d runs/perception_cpu/checkpoints ] && echo --resume || true)
 escape train perception --preset cpu --data runs/data/train --workdir runs/perception_cpu $RESUME \
-  --set batch=2 --set window=4 --set steps=800 --set warmup=40 --set lr=5e-4 --set checkpoint_every=25 --set log_every=5
+  --set batch=2 --set window=8 --set steps=480 --set warmup=30 --set lr=6e-4 \
+  --set pos_weight=10 --set img_pos_weight=2 --set checkpoint_every=20 --set log_every=5
 RESUME=$([ -d runs/monitor_cpu/checkpoints ] && echo --resume || true)
 escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu $RESUME \
   --set steps=600 --set checkpoint_every=25 --set log_every=5

@@ -9,7 +9,7 @@
 * Monitor: per (frame, class) decisions against the monitor labels; precision, recall and F1.
 
 Each trajectory is scanned from its first frame (the memory starts empty, as in an episode) for
-at most `frames` frames.
+at most `frames` frames; its map label is rendered at the model's input size, as in training.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
 from escape_jax.progress import Progress
-from escape_jax.train.dataset import TrajectoryDataset
+from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
 
 
 def _miou(inter: np.ndarray, union: np.ndarray) -> float:
@@ -61,9 +61,9 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
                         limit: int | None = None, quiet: bool = False) -> dict:
     """Map and image mIoU of `params` over the trajectories of a dataset folder."""
     ds = TrajectoryDataset(data)
-    from escape_jax.train.perception import batched_renderer
-
-    render = batched_renderer(SimConfig.default(resolution=mcfg.image_size))
+    sim = SimConfig.default(resolution=mcfg.image_size)
+    render = batched_renderer(sim)
+    labeller = window_labeller(sim, mcfg.grid_size, mcfg.cell)
     run = make_episode_eval(mcfg)
     k = cat.NUM_CLASSES
     acc = [np.zeros(k) for _ in range(4)]
@@ -72,7 +72,7 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
         for i in range(n):
             rec = ds[i]
             t = min(frames, rec.length + 1)
-            w = ds.window_arrays([(rec, 0)], t, mcfg.grid_size, render)
+            w = ds.window_arrays([(rec, 0)], t, mcfg.grid_size, render, labeller)
             pad = frames - t
             arr = {key: np.concatenate([w[key][0], np.repeat(w[key][0][-1:], pad, 0)])
                    for key in ("rgb", "pose", "map_label", "semantic")}

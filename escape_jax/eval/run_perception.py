@@ -11,7 +11,6 @@ import hashlib
 import json
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -56,26 +55,24 @@ def load_monitor(path=None):
     return params, cfg
 
 
-def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, grid: int,
-                 limit_frames: int = 2000) -> dict:
-    from escape_jax.train.monitor import compiled_monitor
-    from escape_jax.train.perception import batched_renderer
+def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, perception,
+                 trajectories: int = 40, frames: int = 48) -> dict:
+    """Monitor precision/recall on the first `frames` frames of each trajectory, its map crop
+    predicted by `perception` = (params, MappingConfig), as at test time."""
+    from escape_jax.train.monitor import compiled_monitor, predicted_crops
+    from escape_jax.train.dataset import batched_renderer
 
     _, logits_fn, _ = compiled_monitor(cfg)
+    items, crops = predicted_crops(ds, *perception, cfg.crop, trajectories, frames)
     render = batched_renderer(SimConfig.default(resolution=cfg.image_size))
     preds, labels = [], []
-    n = 0
-    for i in range(len(ds)):
-        rec = ds[i]
-        for t0 in range(0, rec.length + 1, 16):
-            t = min(16, rec.length + 1 - t0)
-            w = ds.window_arrays([(rec, t0)], t, grid, render)
-            batch = {"rgb": w["rgb"][0], "map_label": w["map_label"][0], "pose": w["pose"][0]}
-            preds.append(np.asarray(logits_fn(params, jax.tree.map(jnp.asarray, batch))) > 0)
-            labels.append(w["monitor"][0])
-            n += t
-        if n >= limit_frames:
-            break
+    for k in range(0, len(items), 32):
+        chunk = items[k:k + 32]
+        w = ds.window_arrays([(ds[i], t) for i, t in chunk], 1, perception[1].grid_size, render)
+        batch = {"rgb": jnp.asarray(w["rgb"][:, 0]),
+                 "crop": jnp.asarray(crops[k:k + len(chunk)].astype(np.float32) / 255.0)}
+        preds.append(np.asarray(logits_fn(params, batch)) > 0)
+        labels.append(w["monitor"][:, 0])
     return monitor_scores(np.concatenate(preds), np.concatenate(labels))
 
 
@@ -90,7 +87,8 @@ def main(split: str, data=None, layouts=None, limit: int | None = 40, as_json: b
               "n": res["n"], "frames": frames}]
     if monitor != "none" and (monitor or (SHIPPED / "monitor_cpu").exists()):
         mparams, cfg = load_monitor(monitor)
-        sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), mcfg.grid_size)
+        sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), (params, mcfg),
+                          trajectories=limit or 40)
         for k in ("precision", "recall", "f1"):
             lines.append({"name": f"monitor_{k}", "split": split, "value": sc[k],
                           "unit": "fraction"})

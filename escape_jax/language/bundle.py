@@ -2,10 +2,11 @@
 jitted batched prediction.
 
 Files (escape_jax/data/parser/): `params.msgpack` (flax.serialization bytes of the params) and
-`meta.json` (config, vocabulary, label space, the params' sha256, training figures). A
-subfolder `goal/` of the same form, when present, holds a goal-only specialist that serves the
-goal-only mode (`folder_for`). A missing,
-truncated or edited file raises ParserFileError naming the file and what is wrong.
+`meta.json` (config, vocabulary, label space, the params' sha256, training figures).
+Subfolders of the same form join it in an ensemble (`folder_for`): `member_*/` are more
+two-mode parsers (other seeds), used in both modes; `goal/` is a goal-only specialist, used in
+the goal-only mode. A missing, truncated or edited file raises ParserFileError naming the
+file and what is wrong.
 """
 
 from __future__ import annotations
@@ -215,15 +216,16 @@ def load(folder: str | Path | None = None) -> ParserBundle:
 
 
 def folder_for(mode: str, folder: str | Path | None = None) -> list[Path]:
-    """The parser folders serving an input mode: for "goal", `<folder>/goal` (a goal-only
-    specialist) and `<folder>` when the specialist exists (they are ensembled); otherwise
-    `<folder>` alone (one model for both modes)."""
+    """The parser folders serving an input mode, ensembled when there are several: `<folder>`
+    and its `member_*` subfolders (two-mode parsers) in both modes, and for "goal" also
+    `<folder>/goal` (a goal-only specialist) when it exists."""
     if mode not in ("goal", "goal+steps"):
         raise ValueError(f"unknown input mode {mode!r}; known: ('goal', 'goal+steps')")
     base = Path(folder) if folder is not None else PARSER_DIR
+    members = [base] + sorted(p for p in base.glob("member_*") if (p / META_FILE).is_file())
     if mode == "goal" and (base / "goal" / META_FILE).is_file():
-        return [base / "goal", base]
-    return [base]
+        return [base / "goal"] + members
+    return members
 
 
 @functools.lru_cache(maxsize=8)

@@ -12,6 +12,15 @@ gathering all L*P*4 corners at once and summing materialises a (Q, M, L*P*4, Dh)
 per step with the 4 corners gathered and weighted in the same fused loop, ~46 ms and 15 MB.
 Coordinates are clipped before the integer cast, so behind-camera points (huge after the
 division by eps) are safe.
+
+Training needs the backward pass too, and there the gather becomes an XLA scatter-add, which
+costs 10-20x the forward on CPU. `ms_deform_attn_dense` gives the same numbers without
+gathers: each query's interpolation weights over a level are an outer product of two "tent"
+vectors (bilinear weights are max(0, 1 - |x - j|) per axis) multiplied into the value, so
+forward and backward are einsums. For OME at 128 px (levels 16x16, 8x8, 4x4, 4000 queries)
+forward + backward take 107 ms instead of 214 ms. For MRU's 100x100 memory the dense matrix
+is too large, and a variant that samples within +-R cells by static shifts measured slower
+than the gather (318 ms vs 131 ms at R = 3), so MRU keeps the gather.
 """
 
 from __future__ import annotations
@@ -88,6 +97,37 @@ def ms_deform_attn(value: jax.Array, spatial_shapes: Sequence[tuple[int, int]],
         acc, _ = jax.lax.scan(body, acc, xs)
         start += h * w
     return acc.reshape(b, q, m * dh)
+
+
+def _tent(coord, size: int):
+    """f32[..., size]: bilinear weights of pixel coordinate `coord` on each of `size` pixels."""
+    return jax.nn.relu(1.0 - jnp.abs(coord[..., None] - jnp.arange(size, dtype=coord.dtype)))
+
+
+def ms_deform_attn_dense(value: jax.Array, spatial_shapes: Sequence[tuple[int, int]],
+                         locations: jax.Array, weights: jax.Array) -> jax.Array:
+    """`ms_deform_attn` through dense per-query interpolation matrices (same contract).
+
+    Per level the weight of pixel (i, j) for query q is sum_p a_p tent_y(p)[i] tent_x(p)[j],
+    an einsum of size Q*M*P*H*W; zero padding is implicit (outside pixels do not exist).
+    Worth it when the levels are small: memory is Q*M*H*W per level.
+    """
+    spatial_shapes = tuple((int(h), int(w)) for h, w in spatial_shapes)
+    _check(value, spatial_shapes, locations, weights)
+    b, _, m, dh = value.shape
+    q = locations.shape[1]
+    weights = weights.astype(value.dtype)
+    out = jnp.zeros((b, q, m, dh), value.dtype)
+    start = 0
+    for lvl, (h, w) in enumerate(spatial_shapes):
+        loc = locations[:, :, :, lvl]
+        x = jnp.clip(loc[..., 0] * w - 0.5, -2.0, w + 1.0)
+        y = jnp.clip(loc[..., 1] * h - 0.5, -2.0, h + 1.0)
+        mat = jnp.einsum("bqmp,bqmpi,bqmpj->bqmij", weights[:, :, :, lvl], _tent(y, h), _tent(x, w))
+        v = value[:, start:start + h * w].reshape(b, h, w, m, dh)
+        out = out + jnp.einsum("bqmij,bijmd->bqmd", mat, v)
+        start += h * w
+    return out.reshape(b, q, m * dh)
 
 
 def grid_offset_init(num_heads: int, num_levels: int, num_points: int):

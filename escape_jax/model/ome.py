@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.deform_attn import grid_offset_init, ms_deform_attn
+from escape_jax.model.deform_attn import grid_offset_init, ms_deform_attn, ms_deform_attn_dense
 
 XAVIER = nn.initializers.xavier_uniform()
 
@@ -63,7 +63,8 @@ class OME(nn.Module):
         loc = loc.reshape(n, m, nl, p, 2)
         attn = nn.Dense(m * nl * p, kernel_init=nn.initializers.zeros, name="attention_weights")(query)
         attn = jax.nn.softmax(attn.reshape(n, m, nl * p), -1).reshape(n, m, nl, p)
-        out = ms_deform_attn(value[None], shapes, loc[None], attn[None])[0]
+        sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
+        out = sample(value[None], shapes, loc[None], attn[None])[0]
         out = out * hit[:, None].astype(out.dtype)
         proj = nn.Dense(c, kernel_init=XAVIER, name="output_proj")
         out = proj(out)

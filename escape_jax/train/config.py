@@ -21,6 +21,7 @@ class PerceptionTrainConfig:
     clip: float = 1.0
     lambda_img: float = 1.0       # the paper's lambda
     pos_weight: float = 4.0       # up-weights the rare positive map cells in the BCE
+    img_pos_weight: float = 1.0   # the same for the grounding masks' pixels
     classes_per_frame: int = 6    # grounding targets per frame (present classes first)
     checkpoint_every: int = 200
     log_every: int = 10
@@ -57,14 +58,22 @@ class MonitorTrainConfig:
     weight_decay: float = 0.01
     clip: float = 1.0
     pos_weight: float = 30.0      # positives are rare: ~1 (frame, class) pair in 500
+    map_source: str = "predicted" # the crop's map: "predicted" by a perception model, or "label"
+    crop_trajectories: int = 120  # predicted crops are computed once for this many trajectories
+    crop_frames: int = 48         # ... from their first frames
     checkpoint_every: int = 250
     log_every: int = 10
     seed: int = 0
 
+    def __post_init__(self):
+        if self.map_source not in ("predicted", "label"):
+            raise ValueError(f"map_source must be 'predicted' or 'label', got {self.map_source!r}")
+
     @classmethod
     def tiny(cls, **kw):
         return with_overrides(cls(width=8, image_size=32, crop=8, batch=4, steps=4, warmup=1,
-                                  checkpoint_every=2, log_every=1), **kw)
+                                  checkpoint_every=2, log_every=1, crop_trajectories=3,
+                                  crop_frames=4), **kw)
 
     @classmethod
     def cpu(cls, **kw):

@@ -11,6 +11,7 @@ the jitted, vmapped renderer, which reproduces them bit for bit.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import zipfile
 from pathlib import Path
@@ -211,8 +212,14 @@ class TrajectoryDataset:
         return idx
 
     @staticmethod
-    def window_arrays(items, length, grid, render) -> dict:
-        """Arrays of windows [(record, first frame), ...], frames rendered by `render`."""
+    def window_arrays(items, length, grid, render, labeller=None) -> dict:
+        """Arrays of windows [(record, first frame), ...], frames rendered by `render`.
+
+        The map label is the trajectory's cumulative one (everything seen since its first
+        frame) unless `labeller` (see `window_labeller`) is given: then it holds what the
+        window itself has seen since its own first frame, which is all a memory that starts
+        empty at the window's start can know.
+        """
         states, poses, maps, mons, subs = [], [], [], [], []
         for rec, t0 in items:
             start = rec.dynamic["agent_xz"][0]
@@ -220,14 +227,46 @@ class TrajectoryDataset:
                 states.append(rec.state(t))
                 xz = rec.dynamic["agent_xz"][t] - start
                 poses.append([xz[0], xz[1], rec.dynamic["yaw"][t], rec.dynamic["horizon"][t]])
-                maps.append(rec.map_label(t, grid))
+                if labeller is None:
+                    maps.append(rec.map_label(t, grid))
             mons.append(rec.monitor[t0:t0 + length])
             subs.append(rec.subgoal[t0:t0 + length])
         stacked = jax.tree.map(lambda *x: jnp.stack(x), *states)
         fr = render(stacked)
         b = len(items)
         shape = lambda x: np.asarray(x).reshape((b, length) + np.shape(x)[1:])  # noqa: E731
+        if labeller is not None:
+            origin = np.stack([rec.dynamic["agent_xz"][0] for rec, _ in items])
+            per_window = lambda x: x.reshape((b, length) + x.shape[1:])  # noqa: E731
+            maps = np.asarray(labeller(jax.tree.map(per_window, stacked), jax.tree.map(per_window, fr),
+                            jnp.asarray(origin)))
+        else:
+            maps = shape(np.stack(maps))
         return {"rgb": shape(fr.rgb), "semantic": shape(fr.semantic),
                 "instance": shape(fr.instance), "depth": shape(fr.depth),
-                "pose": shape(np.asarray(poses, np.float32)), "map_label": shape(np.stack(maps)),
+                "pose": shape(np.asarray(poses, np.float32)), "map_label": maps,
                 "monitor": np.stack(mons), "subgoal": np.stack(subs)}
+
+
+@functools.lru_cache(maxsize=8)
+def batched_renderer(sim: SimConfig):
+    """The jitted, vmapped renderer for a simulator config, compiled once per process."""
+    from escape_jax.sim.render import render_state
+
+    return jax.jit(jax.vmap(lambda s: render_state(s, sim)))
+
+
+@functools.lru_cache(maxsize=8)
+def window_labeller(sim: SimConfig, grid: int, cell: float = 0.25):
+    """Jitted (states [B, T], frames [B, T], origins f32[B, 2]) -> bool[B, T, G, G, 87]: the
+    map label of each window's frames counted from the window's first frame."""
+    def one(states, frames, origin):
+        def body(m, x):
+            st, fr = x
+            m = lab.update_map(m, fr.semantic, fr.instance, fr.depth, st, origin, sim, cell)
+            return m, m
+
+        return jax.lax.scan(body, jnp.zeros((grid, grid, cat.NUM_CLASSES), bool),
+                            (states, frames))[1]
+
+    return jax.jit(jax.vmap(one))

@@ -28,7 +28,7 @@ from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
 from escape_jax.train.config import PerceptionTrainConfig
-from escape_jax.train.dataset import TrajectoryDataset
+from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
 from escape_jax.train.loop import fit
 from escape_jax.train.optim import make_optimizer
 
@@ -59,7 +59,7 @@ def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep:
         l_map = weighted_bce(out.map_logits, map_label, tcfg.pos_weight)
         masks = mapping.grounding(params, mem, out, classes, size=semantic.shape[0])
         target = semantic[None] == classes[:, None, None]
-        l_img = weighted_bce(masks, target, 1.0)
+        l_img = weighted_bce(masks, target, tcfg.img_pos_weight)
         return mem, (l_map, l_img)
 
     t = jnp.arange(ep["rgb"].shape[0])
@@ -98,7 +98,7 @@ def pick_classes(semantic: np.ndarray, k: int, rng: np.random.Generator) -> np.n
 
 
 def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim: SimConfig,
-             mcfg: MappingConfig, render) -> dict:
+             mcfg: MappingConfig, render, labeller) -> dict:
     """The training batch of `step`: a pure function of (seed, step)."""
     rng = np.random.default_rng([tcfg.seed, step])
     usable = ds.usable(tcfg.window)
@@ -108,7 +108,7 @@ def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim:
         rec = ds[int(usable[p])]
         t0 = int(rng.integers(0, rec.length + 2 - tcfg.window))
         items.append((rec, t0))
-    w = ds.window_arrays(items, tcfg.window, mcfg.grid_size, render)
+    w = ds.window_arrays(items, tcfg.window, mcfg.grid_size, render, labeller)
     classes = np.stack([[pick_classes(s, tcfg.classes_per_frame, rng) for s in ep]
                         for ep in w["semantic"]])
     return {"rgb": w["rgb"], "pose": w["pose"], "map_label": w["map_label"],
@@ -120,14 +120,6 @@ def compiled_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig):
     """(jitted train_step, optimiser) for a configuration, compiled once per process."""
     tx = make_optimizer(tcfg.lr, tcfg.steps, tcfg.warmup, tcfg.weight_decay, tcfg.clip)
     return jax.jit(make_train_step(mcfg, tcfg, tx), donate_argnums=(0,)), tx
-
-
-@functools.lru_cache(maxsize=8)
-def batched_renderer(sim: SimConfig):
-    """The jitted, vmapped renderer for a simulator config, compiled once per process."""
-    from escape_jax.sim.render import render_state
-
-    return jax.jit(jax.vmap(lambda s: render_state(s, sim)))
 
 
 def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainState:
@@ -152,9 +144,10 @@ def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
     ds = TrajectoryDataset(data)
     sim = SimConfig.default(resolution=mcfg.image_size)
     render = batched_renderer(sim)
+    labeller = window_labeller(sim, mcfg.grid_size, mcfg.cell)
     step_fn, tx = compiled_step(mcfg, tcfg)
     return fit(name="perception", state=init_state(mcfg, tcfg, tx), step_fn=step_fn,
-               batch_fn=lambda step: batch_at(ds, step, tcfg, sim, mcfg, render),
+               batch_fn=lambda step: batch_at(ds, step, tcfg, sim, mcfg, render, labeller),
                steps=tcfg.steps, batch=tcfg.batch, frames_per_batch=tcfg.batch * tcfg.window,
                checkpoint_every=tcfg.checkpoint_every, log_every=tcfg.log_every,
                workdir=workdir, meta=run_meta(tcfg, mcfg, data), resume=resume,

@@ -58,3 +58,21 @@ def test_bad_configs():
         TrainConfig(modes=("speech",))
     with pytest.raises(ValueError, match="divisible"):
         ParserConfig(d_model=10, num_heads=4)
+
+
+def test_member_folders_join_the_ensemble(trained, tmp_path):
+    from escape_jax.language.bundle import Ensemble, folder_for, shipped
+
+    base = trained.save(tmp_path / "p")
+    assert folder_for("goal+steps", base) == [base]
+    other = train(TrainConfig.tiny(limit=12, modes=("goal",), seed=1), MODEL, log=None)
+    other.save(base / "member_1")
+    trained.save(base / "goal")
+    assert folder_for("goal+steps", base) == [base, base / "member_1"]
+    assert folder_for("goal", base) == [base / "goal", base, base / "member_1"]
+    ens = shipped("goal+steps", base)
+    assert isinstance(ens, Ensemble) and len(ens.members) == 2
+    goals = ["Put the apple in the fridge.", "Turn on the lamp while holding the book."]
+    fields, probs = ens.predict(goals, [None, None])
+    assert len(fields) == 2 and set(fields[0]) == set(trained.predict(goals, [None, None])[0][0])
+    assert np.all((probs > 0) & (probs <= 1))

@@ -5,7 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from escape_jax.model.deform_attn import grid_offset_init, ms_deform_attn
+from escape_jax.model.deform_attn import grid_offset_init, ms_deform_attn, ms_deform_attn_dense
+
+SAMPLERS = [ms_deform_attn, ms_deform_attn_dense]
 
 
 def numpy_msda(value, shapes, loc, attn):
@@ -48,34 +50,37 @@ def random_case(seed, b=2, q=7, m=2, dh=3, p=3, shapes=((4, 5), (2, 3), (1, 1)))
     return value, shapes, loc, attn
 
 
+@pytest.mark.parametrize("sample", SAMPLERS)
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_matches_numpy_reference(seed):
+def test_matches_numpy_reference(seed, sample):
     value, shapes, loc, attn = random_case(seed)
-    got = np.asarray(ms_deform_attn(jnp.asarray(value), shapes, jnp.asarray(loc), jnp.asarray(attn)))
+    got = np.asarray(sample(jnp.asarray(value), shapes, jnp.asarray(loc), jnp.asarray(attn)))
     want = numpy_msda(value, shapes, loc, attn)
     assert np.abs(got - want).max() < 1e-5
     assert np.abs(want).max() > 0.1                   # the case is not trivially zero
     assert np.all(got[0, :2] == 0.0)                  # far off-image samples contribute 0
 
 
-def test_reference_unit_checks():
+@pytest.mark.parametrize("sample", SAMPLERS)
+def test_reference_unit_checks(sample):
     """Scenic's checks: a 1x1 image of ones at (0,0), (.5,.5), (1,1) -> .25, 1, .25; a 1x10 row
     at x = .95, 1.0, 1.5 -> 1, .5, 0."""
     ones = jnp.ones((1, 1, 1, 1))
     locs = jnp.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]]).reshape(1, 3, 1, 1, 1, 2)
-    out = ms_deform_attn(ones, ((1, 1),), locs, jnp.ones((1, 3, 1, 1, 1)))
+    out = sample(ones, ((1, 1),), locs, jnp.ones((1, 3, 1, 1, 1)))
     np.testing.assert_allclose(np.asarray(out).ravel(), [0.25, 1.0, 0.25], atol=1e-6)
     row = jnp.ones((1, 10, 1, 1))
     locs = jnp.array([[0.95, 0.5], [1.0, 0.5], [1.5, 0.5]]).reshape(1, 3, 1, 1, 1, 2)
-    out = ms_deform_attn(row, ((1, 10),), locs, jnp.ones((1, 3, 1, 1, 1)))
+    out = sample(row, ((1, 10),), locs, jnp.ones((1, 3, 1, 1, 1)))
     np.testing.assert_allclose(np.asarray(out).ravel(), [1.0, 0.5, 0.0], atol=1e-6)
 
 
-def test_gradients_match_finite_differences():
+@pytest.mark.parametrize("sample", SAMPLERS)
+def test_gradients_match_finite_differences(sample):
     value, shapes, loc, attn = random_case(3, b=1, q=3)
     loc = np.clip(loc, -0.2, 1.2)
     args = [jnp.asarray(a, jnp.float32) for a in (value, loc, attn)]
-    f = jax.jit(lambda v, l, a: jnp.sum(jnp.sin(ms_deform_attn(v, shapes, l, a))))
+    f = jax.jit(lambda v, l, a: jnp.sum(jnp.sin(sample(v, shapes, l, a))))
     grads = jax.jit(jax.grad(f, argnums=(0, 1, 2)))(*args)
     rng = np.random.default_rng(0)
     for i, g in enumerate(grads):
@@ -87,13 +92,24 @@ def test_gradients_match_finite_differences():
         assert abs(float(fd) - float(jnp.sum(g * d))) < 5e-3 * max(1.0, abs(float(fd)))
 
 
-def test_bad_shapes_raise():
+def test_dense_gradients_equal_gather_gradients():
+    value, shapes, loc, attn = random_case(4)
+    args = [jnp.asarray(a, jnp.float32) for a in (value, loc, attn)]
+    grads = [jax.grad(lambda v, l, a, s=s: jnp.sum(jnp.sin(s(v, shapes, l, a))), (0, 1, 2))(*args)
+             for s in SAMPLERS]
+    for g, h in zip(*grads):
+        assert np.abs(np.asarray(g) - np.asarray(h)).max() < 1e-4
+        assert np.abs(np.asarray(g)).max() > 1e-3
+
+
+@pytest.mark.parametrize("sample", SAMPLERS)
+def test_bad_shapes_raise(sample):
     value, shapes, loc, attn = random_case(0)
     with pytest.raises(ValueError, match="spatial_shapes"):
-        ms_deform_attn(jnp.asarray(value), shapes[:2], jnp.asarray(loc[:, :, :, :2]),
+        sample(jnp.asarray(value), shapes[:2], jnp.asarray(loc[:, :, :, :2]),
                        jnp.asarray(attn[:, :, :, :2]))
     with pytest.raises(ValueError, match="weights"):
-        ms_deform_attn(jnp.asarray(value), shapes, jnp.asarray(loc), jnp.asarray(attn[..., :1]))
+        sample(jnp.asarray(value), shapes, jnp.asarray(loc), jnp.asarray(attn[..., :1]))
 
 
 def test_grid_offset_init_ring():

@@ -50,3 +50,24 @@ def test_corrupt_and_missing(tmp_path):
     bad.write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a readable trajectory"):
         read_record(bad)
+
+
+def test_window_labels_count_from_the_window_start(tmp_path):
+    from escape_jax.train.dataset import batched_renderer, window_labeller
+
+    _, rec, _ = _record()
+    write_records(tmp_path, [rec])
+    ds = TrajectoryDataset(tmp_path)
+    render, labeller = batched_renderer(CFG), window_labeller(CFG, 24)
+    whole = ds.window_arrays([(ds[0], 0)], 5, 24, render)
+    # from the first frame, the window's label is the recorded cumulative one
+    from_start = ds.window_arrays([(ds[0], 0)], 5, 24, render, labeller)
+    np.testing.assert_array_equal(from_start["map_label"], whole["map_label"])
+    # a later window knows only what it saw itself: a subset of the cumulative label
+    later = ds.window_arrays([(ds[0], 2)], 3, 24, render, labeller)["map_label"][0]
+    cumulative = ds.window_arrays([(ds[0], 2)], 3, 24, render)["map_label"][0]
+    assert later.shape == cumulative.shape == (3, 24, 24, 87)
+    objects = lambda m: np.delete(m, cat.FLOOR_CLASS, -1)  # noqa: E731
+    assert (objects(later) <= objects(cumulative)).all()
+    assert objects(later).sum() < objects(cumulative).sum()
+    assert objects(later[0]).sum() > 0

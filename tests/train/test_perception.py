@@ -49,16 +49,31 @@ def test_mismatched_or_existing_or_corrupt_checkpoints(runs, data):
         train(CFG, data, root / "split", resume=True, quiet=True)
 
 
-def test_monitor_training_runs_and_resumes(data, tmp_path):
+def test_monitor_trains_on_predicted_maps_and_resumes(runs, data, tmp_path):
+    from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import MonitorTrainConfig
-    from escape_jax.train.monitor import train_monitor
+    from escape_jax.train.monitor import predicted_crops, train_monitor
 
+    _, perception, _ = runs
+    mcfg = MappingConfig.tiny()
     cfg = MonitorTrainConfig.tiny(steps=4, checkpoint_every=2)
-    full = train_monitor(cfg, data, tmp_path / "m1", grid=16, quiet=True)
-    train_monitor(cfg, data, tmp_path / "m2", grid=16, stop_after=2, quiet=True)
-    resumed = train_monitor(cfg, data, tmp_path / "m2", grid=16, resume=True, quiet=True)
+    from escape_jax.train.dataset import TrajectoryDataset
+    items, crops = predicted_crops(TrajectoryDataset(data), perception.params, mcfg, cfg.crop,
+                                   cfg.crop_trajectories, cfg.crop_frames)
+    assert crops.shape == (len(items), cfg.crop, cfg.crop, 87) and crops.dtype == np.uint8
+    assert crops.std() > 0                        # probabilities of a model, not a constant
+    kw = dict(perception=(perception.params, mcfg), quiet=True)
+    full = train_monitor(cfg, data, tmp_path / "m1", **kw)
+    train_monitor(cfg, data, tmp_path / "m2", stop_after=2, **kw)
+    resumed = train_monitor(cfg, data, tmp_path / "m2", resume=True, **kw)
     for a, b in zip(jax.tree.leaves(full.params), jax.tree.leaves(resumed.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="perception"):
+        train_monitor(cfg, data, tmp_path / "m3", quiet=True)
+    label = MonitorTrainConfig.tiny(steps=2, checkpoint_every=2, map_source="label")
+    train_monitor(label, data, tmp_path / "m4", grid=16, quiet=True)
+    with pytest.raises(ValueError, match="map_source"):
+        MonitorTrainConfig.tiny(map_source="depth")
 
 
 def test_export_and_load_params(runs, tmp_path):
