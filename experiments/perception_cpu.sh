@@ -9,9 +9,10 @@ RESUME=$([ -d runs/perception_cpu/checkpoints ] && echo --resume || true)
 escape train perception --preset cpu --data runs/data/train --workdir runs/perception_cpu $RESUME \
   --set batch=2 --set window=8 --set steps=480 --set warmup=30 --set lr=6e-4 \
   --set pos_weight=10 --set img_pos_weight=2 --set checkpoint_every=20 --set log_every=5
+python -m escape_jax.train.export runs/perception_cpu     # the monitor learns on its maps
 RESUME=$([ -d runs/monitor_cpu/checkpoints ] && echo --resume || true)
 escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu $RESUME \
-  --set steps=600 --set checkpoint_every=25 --set log_every=5
-python -m escape_jax.train.export runs/perception_cpu runs/monitor_cpu
+  --set steps=600 --set checkpoint_every=50 --set log_every=5
+python -m escape_jax.train.export runs/monitor_cpu
 escape eval perception --data runs/data/valid_seen --split valid_seen --json
 escape eval perception --data runs/data/dev_unseen --split dev_unseen --json

@@ -7,6 +7,7 @@ folder written by `escape alfred collect`.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -37,10 +38,13 @@ def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfi
 
 
 def load_perception(path=None):
-    """(params, MappingConfig, meta) of an exported perception checkpoint (default: shipped)."""
+    """(params, MappingConfig, meta) of an exported perception checkpoint (default: shipped).
+
+    The config samples with gathers whatever the run trained with (`dense_sampling` gives the
+    same numbers; the gather's forward is the faster one)."""
     path = Path(path) if path else SHIPPED / "perception_cpu"
     meta = read_meta(path)
-    mcfg = MappingConfig(**meta["mapping"])
+    mcfg = dataclasses.replace(MappingConfig(**meta["mapping"]), dense_sampling=False)
     params, _ = load_params(path, mapping.init_params(0, mcfg))
     return params, mcfg, meta
 

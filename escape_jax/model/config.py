@@ -43,7 +43,8 @@ class MappingConfig:
     ome_capacity: float = 1.0      # fraction of cells OME attends for (the nearest visible
                                    # ones); 1.0 = all cells, exact BEVFormer semantics
     dense_sampling: bool = False   # OME samples through dense interpolation matrices instead
-                                   # of gathers: same numbers, a cheap backward on CPU (train)
+                                   # of gathers: same numbers, a slower forward but a cheap
+                                   # backward on CPU (the trainer's choice, see train.config)
     # heads and grounding
     num_classes: int = 87
     mask_dim: int = 64             # width of the 2D object features and object queries
@@ -106,10 +107,8 @@ class MappingConfig:
 
         OME attends for the nearest 40% of cells: at most 32% are in view anywhere within 6 m
         of the start (all yaws x horizons -30..60 on a 1 m lattice), so this is exact there.
-        Its 16x16, 8x8 and 4x4 levels are small enough for dense sampling, which halves the
-        cost of OME's forward + backward on CPU.
         """
-        return with_overrides(cls(ome_capacity=0.4, dense_sampling=True), **kw)
+        return with_overrides(cls(ome_capacity=0.4), **kw)
 
     @classmethod
     def paper(cls, **kw: Any) -> "MappingConfig":

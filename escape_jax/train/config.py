@@ -23,6 +23,9 @@ class PerceptionTrainConfig:
     pos_weight: float = 4.0       # up-weights the rare positive map cells in the BCE
     img_pos_weight: float = 1.0   # the same for the grounding masks' pixels
     classes_per_frame: int = 6    # grounding targets per frame (present classes first)
+    dense_sampling: bool = True   # train OME through dense interpolation matrices: the same
+                                  # numbers as the gather, half its forward + backward cost on
+                                  # CPU at the cpu preset (the gather's backward is a scatter)
     checkpoint_every: int = 200
     log_every: int = 10
     seed: int = 0
@@ -41,7 +44,7 @@ class PerceptionTrainConfig:
         # 25 epochs at batch 64 and lr 2e-4 on 8 GPUs in the paper; the step count here is
         # the equivalent for ~330k frames with 4-frame windows.
         return with_overrides(cls(mapping="paper", batch=64, window=4, steps=32_000,
-                                  warmup=1000, checkpoint_every=1000), **kw)
+                                  warmup=1000, checkpoint_every=1000, dense_sampling=False), **kw)
 
 
 @dataclasses.dataclass(frozen=True)

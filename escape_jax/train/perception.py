@@ -69,6 +69,8 @@ def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep:
 
 
 def make_train_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx):
+    mcfg = dataclasses.replace(mcfg, dense_sampling=tcfg.dense_sampling)
+
     def loss_fn(params, batch, rng):
         keys = jax.random.split(rng, batch["rgb"].shape[0])
         l_map, l_img = jax.vmap(lambda ep, k: episode_losses(params, mcfg, tcfg, ep, k))(batch, keys)
