@@ -190,18 +190,19 @@ def param_count(params) -> int:
 
 def shipped_recipe() -> dict[str, list[tuple[TrainConfig, ParserConfig]]]:
     """How the shipped parsers (escape_jax/data/parser) were trained, stage by stage (a later
-    stage continues from the previous one's params): the two-mode parser in `.`, the goal-only
-    specialist in `goal/` (ensembled with the first in the goal-only mode)."""
+    stage continues from the previous one's params): the two-mode parser in `.`, two more
+    members of the goal+steps ensemble (`member_1` both modes, `member_2` goal+steps only;
+    their seeds are offsets added to the run's seed), and the goal-only specialist in `goal/`
+    (ensembled with `.` in the goal-only mode)."""
     model = ParserConfig(d_model=96, mlp_dim=192, max_len=192)
     return {
-        ".": [(TrainConfig(epochs=5, learning_rate=3e-3, stop_after=3), model)]
-             + [(TrainConfig(epochs=2, learning_rate=1e-3, warmup_steps=50), model)] * STAGE2,
+        ".": [(TrainConfig(epochs=5, learning_rate=3e-3, stop_after=3), model)],
+        "member_1": [(TrainConfig(epochs=6, learning_rate=3e-3, seed=1), model)],
+        "member_2": [(TrainConfig(epochs=6, learning_rate=3e-3, seed=2,
+                                  modes=("goal+steps",)), model)],
         "goal": [(TrainConfig(epochs=10, learning_rate=3e-3, modes=("goal",)),
                   dataclasses.replace(model, max_len=64))],
     }
-
-
-STAGE2 = 0
 
 
 def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
@@ -210,7 +211,7 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
     for sub, stages in shipped_recipe().items():
         bundle = None
         for cfg, model_cfg in stages:
-            bundle = train(dataclasses.replace(cfg, seed=seed), model_cfg, data=data,
+            bundle = train(dataclasses.replace(cfg, seed=seed + cfg.seed), model_cfg, data=data,
                            out_dir=Path(out_dir) / sub, init=bundle)
         print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
     return 0

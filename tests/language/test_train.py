@@ -69,7 +69,7 @@ def test_member_folders_join_the_ensemble(trained, tmp_path):
     other.save(base / "member_1")
     trained.save(base / "goal")
     assert folder_for("goal+steps", base) == [base, base / "member_1"]
-    assert folder_for("goal", base) == [base / "goal", base, base / "member_1"]
+    assert folder_for("goal", base) == [base / "goal", base]
     ens = shipped("goal+steps", base)
     assert isinstance(ens, Ensemble) and len(ens.members) == 2
     goals = ["Put the apple in the fridge.", "Turn on the lamp while holding the book."]
