@@ -72,10 +72,8 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
         for i in range(n):
             rec = ds[i]
             t = min(frames, rec.length + 1)
-            w = ds.window_arrays([(rec, 0)], t, mcfg.grid_size, render, labeller)
-            pad = frames - t
-            arr = {key: np.concatenate([w[key][0], np.repeat(w[key][0][-1:], pad, 0)])
-                   for key in ("rgb", "pose", "map_label", "semantic")}
+            w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render, labeller)
+            arr = {key: w[key][0] for key in ("rgb", "pose", "map_label", "semantic")}
             valid = np.arange(frames) < t
             sums = run(params, arr["rgb"], arr["pose"], arr["map_label"], arr["semantic"], valid)
             for a, s in zip(acc, sums):

@@ -69,10 +69,12 @@ def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, percept
     _, logits_fn, _ = compiled_monitor(cfg)
     items, crops = predicted_crops(ds, *perception, cfg.crop, trajectories, frames)
     render = batched_renderer(SimConfig.default(resolution=cfg.image_size))
+    recs = {i: ds[i] for i in {i for i, _ in items}}      # read each trajectory once
     preds, labels = [], []
     for k in range(0, len(items), 32):
         chunk = items[k:k + 32]
-        w = ds.window_arrays([(ds[i], t) for i, t in chunk], 1, perception[1].grid_size, render)
+        w = ds.window_arrays([(recs[i], t) for i, t in chunk], 1, perception[1].grid_size,
+                             render)
         batch = {"rgb": jnp.asarray(w["rgb"][:, 0]),
                  "crop": jnp.asarray(crops[k:k + len(chunk)].astype(np.float32) / 255.0)}
         preds.append(np.asarray(logits_fn(params, batch)) > 0)

@@ -218,19 +218,21 @@ class TrajectoryDataset:
         The map label is the trajectory's cumulative one (everything seen since its first
         frame) unless `labeller` (see `window_labeller`) is given: then it holds what the
         window itself has seen since its own first frame, which is all a memory that starts
-        empty at the window's start can know.
+        empty at the window's start can know. A window reaching past its trajectory's last
+        frame repeats that frame, so callers can keep one fixed (compiled) length.
         """
         states, poses, maps, mons, subs = [], [], [], [], []
         for rec, t0 in items:
             start = rec.dynamic["agent_xz"][0]
-            for t in range(t0, t0 + length):
+            frames = np.minimum(np.arange(t0, t0 + length), rec.length)
+            for t in frames:
                 states.append(rec.state(t))
                 xz = rec.dynamic["agent_xz"][t] - start
                 poses.append([xz[0], xz[1], rec.dynamic["yaw"][t], rec.dynamic["horizon"][t]])
                 if labeller is None:
                     maps.append(rec.map_label(t, grid))
-            mons.append(rec.monitor[t0:t0 + length])
-            subs.append(rec.subgoal[t0:t0 + length])
+            mons.append(rec.monitor[frames])
+            subs.append(rec.subgoal[frames])
         stacked = jax.tree.map(lambda *x: jnp.stack(x), *states)
         fr = render(stacked)
         b = len(items)

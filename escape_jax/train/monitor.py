@@ -82,9 +82,8 @@ def predicted_crops(ds: TrajectoryDataset, params, mcfg: MappingConfig, size: in
         for i in range(n):
             rec = ds[i]
             t = min(frames, rec.length + 1)
-            w = ds.window_arrays([(rec, 0)], t, mcfg.grid_size, render)
-            pad = lambda x: np.concatenate([x, np.repeat(x[-1:], frames - t, 0)])  # noqa: E731
-            c = np.asarray(scan(params, pad(w["rgb"][0]), pad(w["pose"][0])))[:t]
+            w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render)
+            c = np.asarray(scan(params, w["rgb"][0], w["pose"][0]))[:t]
             crops.append(np.round(c * 255).astype(np.uint8))
             items += [(i, k) for k in range(t)]
             bar.update(1)
