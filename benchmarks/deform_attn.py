@@ -11,7 +11,6 @@ import json
 import time
 
 import jax
-import jax.numpy as jnp
 
 from escape_jax.model.deform_attn import ms_deform_attn, ms_deform_attn_dense
 
