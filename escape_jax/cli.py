@@ -87,7 +87,8 @@ def cmd_expert(a) -> int:
     from escape_jax.expert.run import main as expert_main
 
     return expert_main(data=a.data, layouts=a.layouts, split=a.split, limit=a.limit,
-                       as_json=a.json, procedural=a.procedural, stride=a.stride)
+                       as_json=a.json, procedural=a.procedural, stride=a.stride,
+                       instances=a.instances)
 
 
 # -- language -----------------------------------------------------------------------------
@@ -128,8 +129,11 @@ def cmd_train_perception(a) -> int:
     from escape_jax.train.config import PerceptionTrainConfig, preset
     from escape_jax.train.perception import train
 
+    from escape_jax.model.config import MappingConfig
+
     cfg = preset(PerceptionTrainConfig, a.preset, **_overrides(a.set))
-    train(cfg, a.data, a.workdir, resume=a.resume)
+    mcfg = MappingConfig.preset(cfg.mapping, **_overrides(a.map_set))
+    train(cfg, a.data, a.workdir, resume=a.resume, mcfg=mcfg)
     print(f"trained perception ({a.preset}) in {a.workdir}")
     return 0
 
@@ -166,7 +170,7 @@ def _overrides(pairs) -> dict:
     out = {}
     for pair in pairs or []:
         if "=" not in pair:
-            raise ValueError(f"--set expects KEY=VALUE, got {pair!r}")
+            raise ValueError(f"--set/--map-set expects KEY=VALUE, got {pair!r}")
         k, v = pair.split("=", 1)
         for cast in (int, float):
             try:
@@ -224,6 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also solve this many procedural episodes (--limit 0: only those)")
     ex.add_argument("--stride", type=int, default=1,
                     help="every N-th trajectory (the files are grouped by task type)")
+    ex.add_argument("--instances", choices=("alfred", "nearest"), default="alfred",
+                    help="which instances to use: those ALFRED's expert used, first (compares "
+                         "routes with L*), or the expert's own (nearest by path cost)")
     ex.set_defaults(fn=cmd_expert)
 
     pa = sub.add_parser("parse", help="parse an instruction into task parameters and subgoals")
@@ -267,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
         t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
         t.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a config field (repeatable)")
+        if name == "perception":
+            t.add_argument("--map-set", action="append", metavar="KEY=VALUE",
+                           help="override a field of the mapping preset (repeatable)")
         if name == "monitor":
             t.add_argument("--perception", default=None,
                            help="perception params folder whose maps feed the monitor "

@@ -32,6 +32,11 @@ WALK_HORIZON = 45           # ALFRED's expert moves looking 45 degrees down (89%
 CENTRE_WEIGHT = 1.0         # cost per 15 degrees between a pose's horizon and the target's
 REACH = 1.0                 # metres from a target's centre the expert prefers to stand within
                             # (ALFRED's expert interacts at a median 0.8 m, 90% within 1.25 m)
+NEAR_WEIGHT = 20.0          # cost per 0.25 m between a pose and the target: ALFRED's expert
+                            # walks the shortest route (checked: its navigation between two
+                            # interactions is BFS-shortest on our grids) to a viewpoint chosen
+                            # per object, not per start; 20 was fitted on train (40 episodes,
+                            # every 150th: length ratio 0.70 at 0, 0.93 at 8, 0.95 at 20)
 
 
 @functools.partial(jax.jit, static_argnums=3)
@@ -92,8 +97,10 @@ def as_goal(task) -> Goal:
 
 class _Expert:
     def __init__(self, env, state, frame=None, reach=REACH, walk_horizon=WALK_HORIZON,
-                 centre_weight=CENTRE_WEIGHT):
+                 centre_weight=CENTRE_WEIGHT, prefer=frozenset(), near_weight=NEAR_WEIGHT):
         self.env, self.cfg = env, env.cfg
+        self.near_weight = near_weight
+        self.prefer = frozenset(int(o) for o in prefer)
         self.state = state
         self.frame = env.render(state) if frame is None else frame
         self.actions: list = []
@@ -241,6 +248,14 @@ class _Expert:
             bearing = np.degrees(np.arctan2(c[0] - self.xz[:, 0], c[2] - self.xz[:, 1]))
             off = np.abs((bearing[:, None] - YAWS[None, :] + 180) % 360 - 180)      # [N,4]
             cost = cost + self.centre_weight * off[:, :, None] / 15.0
+        if reqs and self.near_weight:
+            # poses near the target win whatever the route to them (ALFRED's expert walks to a
+            # viewpoint chosen per object, not per start)
+            o, st = reqs[-1]
+            lo, hi = self.box(st, o)
+            c = (lo + hi) / 2
+            flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])
+            cost = cost + self.near_weight * (flat / self.cfg.cell)[:, None, None]
         return cost, prev
 
     # (sample margin, line of sight, strict pixel count, within reach), most wanted first
@@ -293,13 +308,15 @@ class _Expert:
         return np.inf
 
     def choose(self, cands, reqs_fn):
-        """(instance, found pose): the cheapest-looking candidate whose pose a render confirms."""
+        """(instance, found pose): the cheapest-looking candidate whose pose a render confirms
+        (the `prefer`red instances first, cheapest first among them)."""
         if not cands:
             raise ExpertError("no candidate instance")
         cost, _ = self._costs()
         est = [self.est_cost(reqs_fn(o), cost) for o in cands]
+        rank = [(o not in self.prefer, e) for o, e in zip(cands, est)]
         last = None
-        for i in np.argsort(est, kind="stable"):
+        for i in sorted(range(len(cands)), key=rank.__getitem__):
             try:
                 return cands[i], self.find_pose(reqs_fn(cands[i]))
             except ExpertError as e:
@@ -490,19 +507,22 @@ class _Expert:
 
 
 def solve(state, info, task, env, frame=None, *, reach: float = REACH,
-          walk_horizon: int | None = WALK_HORIZON, centre_weight: float = CENTRE_WEIGHT
-          ) -> ExpertResult:
+          walk_horizon: int | None = WALK_HORIZON, centre_weight: float = CENTRE_WEIGHT,
+          prefer=frozenset(), near_weight: float = NEAR_WEIGHT) -> ExpertResult:
     """Solve `task` from `state` with `env`; returns the executed actions and the outcome.
 
     Style knobs (defaults imitate ALFRED's expert, whose episodes set L*): `reach`, the
     preferred standing distance from targets (poses farther away are used only when no close
     one sees the target); `walk_horizon`, the horizon to walk at (None: walk at any);
     `centre_weight`, how much a horizon that centres the target is preferred. The shortest
-    plans come from reach=1.5, walk_horizon=None, centre_weight=0."""
+    plans come from reach=1.5, walk_horizon=None, centre_weight=0, near_weight=0; `near_weight`,
+    how much a pose near the target beats a short route to it. `prefer`: object slots to
+    use when they serve (e.g. the instances ALFRED's own expert used, `run.alfred_instances`),
+    before the cheapest other instance."""
     from escape_jax.sim.tasks import goal_conditions, visible_objects
 
     g = as_goal(task)
-    ex = _Expert(env, state, frame, reach, walk_horizon, centre_weight)
+    ex = _Expert(env, state, frame, reach, walk_horizon, centre_weight, prefer, near_weight)
     error = ""
     try:
         t = g.task_type

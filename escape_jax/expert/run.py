@@ -4,6 +4,11 @@
   expert_length_ratio   mean expert length / mean ALFRED L* (len(plan.low_actions)) over the
                         solved episodes (goal 0.85 .. 1.15)
   expert_procedural_solve_rate   the same solve rate on procedural episodes (room types in turn)
+
+Instances (`instances`): "alfred" (the default), the instances ALFRED's expert interacted with
+(from the episode's plan) first, or "nearest", the expert's own greedy choice by estimated path
+cost; only the former compares routes with L* on equal terms, since which of three knives or
+counters an episode uses was fixed when ALFRED generated it.
 """
 
 from __future__ import annotations
@@ -16,9 +21,33 @@ from escape_jax.expert.planner import ExpertResult, solve
 from escape_jax.sim import rooms
 
 
-def run_expert(state, info, task, env) -> dict:
+INSTANCES = ("nearest", "alfred")
+
+
+def alfred_instances(traj: dict, info) -> frozenset:
+    """Scene slots of the objects and receptacles ALFRED's expert interacted with (a slice
+    stands for its whole, which is what gets chosen); ids the scene lacks are skipped."""
+    from escape_jax.alfred.replay import resolve_object
+
+    out = set()
+    for low in traj["plan"]["low_actions"]:
+        api = low["api_action"]
+        for key in ("objectId", "receptacleObjectId"):
+            oid = api.get(key)
+            if not oid:
+                continue
+            if "Sliced" in oid.rsplit("|", 1)[-1]:
+                oid = oid.rsplit("|", 1)[0]
+            try:
+                out.add(resolve_object(info, oid))
+            except KeyError:
+                continue
+    return frozenset(out)
+
+
+def run_expert(state, info, task, env, prefer=frozenset()) -> dict:
     """Solve one episode; a JSON-ready summary (success, length, goal conditions, failures)."""
-    res: ExpertResult = solve(state, info, task, env)
+    res: ExpertResult = solve(state, info, task, env, prefer=prefer)
     return {"success": bool(res.success), "length": res.length, "goal": list(res.goal),
             "failures": res.failures, "error": res.error}
 
@@ -48,16 +77,19 @@ def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg
 
 
 def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=None,
-                   log=None, stride: int = 1) -> list[dict]:
+                   log=None, stride: int = 1, instances: str = "alfred") -> list[dict]:
     from escape_jax.sim.env import Env
 
+    if instances not in INSTANCES:
+        raise ValueError(f"instances must be one of {INSTANCES}, got {instances!r}")
     envs: dict = {}
     n = solved = 0
     ours, theirs = [], []
     t0 = time.time()
     for traj, state, info, task, ecfg in alfred_episodes(data, layouts, split, limit, cfg, stride):
         env = envs.setdefault(ecfg, Env(ecfg))
-        r = run_expert(state, info, task, env)
+        prefer = alfred_instances(traj, info) if instances == "alfred" else frozenset()
+        r = run_expert(state, info, task, env, prefer)
         n += 1
         if r["success"]:
             solved += 1
@@ -71,10 +103,10 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
     ratio = (sum(ours) / len(ours)) / (sum(theirs) / len(theirs)) if ours else float("nan")
     return [
         {"name": "expert_solve_rate", "value": solved / n, "unit": "fraction", "n": n,
-         "split": split, "stride": stride, "goal": ">= 0.98",
+         "split": split, "stride": stride, "instances": instances, "goal": ">= 0.98",
          "seconds": round(time.time() - t0, 1)},
         {"name": "expert_length_ratio", "value": ratio, "unit": "ratio", "n": len(ours),
-         "split": split, "goal": "0.85 .. 1.15",
+         "split": split, "instances": instances, "goal": "0.85 .. 1.15",
          "expert_mean": sum(ours) / max(len(ours), 1),
          "alfred_mean": sum(theirs) / max(len(theirs), 1)},
     ]
@@ -109,12 +141,13 @@ def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log
 
 
 def main(data=None, layouts=None, split="valid_seen", limit=None, as_json=False,
-         procedural=0, stride: int = 1) -> int:
+         procedural=0, stride: int = 1, instances: str = "alfred") -> int:
     """`escape expert`: ALFRED-derived episodes of `split` (at most `limit`; 0 skips them),
     plus `procedural` procedural episodes; prints one line per figure."""
     if limit == 0 and not procedural:
         raise ValueError("nothing to run: --limit 0 and no --procedural episodes")
-    lines = [] if limit == 0 else alfred_metrics(data, layouts, split, limit, stride=stride)
+    lines = [] if limit == 0 else alfred_metrics(data, layouts, split, limit, stride=stride,
+                                                    instances=instances)
     if procedural:
         lines += procedural_metrics(procedural)
     for line in lines:

@@ -15,6 +15,7 @@ from typing import Any
 from escape_jax.config import with_overrides
 
 BACKBONES = ("resnet18", "resnet50")
+POOLINGS = ("hard", "soft")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +49,9 @@ class MappingConfig:
     # heads and grounding
     num_classes: int = 87
     mask_dim: int = 64             # width of the 2D object features and object queries
+    pooling: str = "hard"          # object queries from memory cells: "hard" (the paper: cells
+                                   # predicted > 0.5) or "soft" (softmax over cells), grounding.py
+    class_embed: bool = False      # add a learned per-class vector to each object query
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -58,6 +62,8 @@ class MappingConfig:
     def __post_init__(self):
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
+        if self.pooling not in POOLINGS:
+            raise ValueError(f"pooling must be one of {POOLINGS}, got {self.pooling!r}")
         if self.embed_dim % self.num_heads:
             raise ValueError(f"embed_dim {self.embed_dim} is not divisible by num_heads "
                              f"{self.num_heads}")
@@ -107,8 +113,10 @@ class MappingConfig:
 
         OME attends for the nearest 40% of cells: at most 32% are in view anywhere within 6 m
         of the start (all yaws x horizons -30..60 on a 1 m lattice), so this is exact there.
+        Grounding pools softly and adds a per-class vector to the queries (grounding.py): a map
+        trained this briefly predicts few objects.
         """
-        return with_overrides(cls(ome_capacity=0.4), **kw)
+        return with_overrides(cls(ome_capacity=0.4, pooling="soft", class_embed=True), **kw)
 
     @classmethod
     def paper(cls, **kw: Any) -> "MappingConfig":

@@ -1,15 +1,24 @@
 """Memory-Driven Target Grounding: object queries from the memory, masks from 2D features.
 
-For class c, F_c is the mean memory feature over the cells the predicted map marks as
-containing c (sigmoid > 0.5, i.e. logit > 0); a learned "absent" vector stands in when no cell
-does. An MLP turns F_c into the query Q_c, and the mask logits are the scaled dot products
-of Q_c with the 2D object features. `static_queries` replaces the memory-derived query with
-one learned vector per class (the paper's "w/ SQ").
+For class c, F_c pools the memory features of the cells the predicted map assigns to c, and an
+MLP turns F_c into the query Q_c; the mask logits are the scaled dot products of Q_c with the
+2D object features. Two poolings (`MappingConfig.pooling`):
+
+* "hard" (the paper): the mean over the cells with sigmoid > 0.5 (logit > 0); a learned
+  "absent" vector stands in when no cell qualifies. While a young map predicts no object,
+  every object query is that one vector, and the image loss cannot make masks class-specific.
+* "soft": a softmax over all cells of class c's map logit, so F_c always comes from the cells
+  most likely to hold c, and the image loss also trains the map head through the weights.
+
+`class_embed` adds a learned vector per class to the memory-derived query: the class prior a briefly trained model needs to tell its masks apart before its
+memory holds class-specific features; the paper has no such term. `static_queries` replaces the
+memory-derived query with one learned vector per class (the paper's "w/ SQ").
 """
 
 from __future__ import annotations
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
 
 from escape_jax.model.config import MappingConfig
@@ -26,6 +35,12 @@ def pool_memory(mem, map_logits, class_ids):
     return feats, count > 0
 
 
+def soft_pool_memory(mem, map_logits, class_ids):
+    """Softmax-over-cells pooling: mem f32[N, C]; map_logits f32[N, K_all] -> f32[K, C]."""
+    w = jax.nn.softmax(map_logits[:, class_ids], axis=0)               # N, K
+    return jnp.einsum("nk,nc->kc", w, mem)
+
+
 class Grounding(nn.Module):
     cfg: MappingConfig
 
@@ -39,8 +54,16 @@ class Grounding(nn.Module):
             table = self.param("static_queries", nn.initializers.normal(1.0), (cfg.num_classes, d))
             query = table[class_ids]
         else:
-            feats, present = pool_memory(mem, map_logits, class_ids)
+            # the "absent" vector exists under both poolings so that their params match
             absent = self.param("absent", nn.initializers.normal(1.0), (cfg.embed_dim,))
-            feats = jnp.where(present[:, None], feats, absent[None])
+            if cfg.pooling == "soft":
+                feats = soft_pool_memory(mem, map_logits, class_ids)
+            else:
+                feats, present = pool_memory(mem, map_logits, class_ids)
+                feats = jnp.where(present[:, None], feats, absent[None])
             query = nn.Dense(d, name="mlp2")(nn.relu(nn.Dense(cfg.embed_dim, name="mlp1")(feats)))
+            if cfg.class_embed:
+                table = self.param("class_embed", nn.initializers.normal(1.0),
+                                   (cfg.num_classes, d))
+                query = query + table[class_ids]
         return jnp.einsum("kd,hwd->khw", query, feat2d) / jnp.sqrt(jnp.float32(d))

@@ -1,6 +1,8 @@
 """Output heads: the 3D map segmentation head and the 2D object-feature head.
 
-The map head turns each memory cell into 87 logits (multi-hot, trained with BCE). The pixel
+The map head turns each memory cell into 87 logits (multi-hot, trained with BCE); its output
+bias starts at the logit of a 1% prior, as positives are rare (RetinaNet's initialisation), so
+training does not spend its first steps pushing every logit down. The pixel
 head maps backbone features to the 2D object features that grounding queries compare with:
 a small FPN-style top-down sum of the three projected levels at stride 8, then conv-GN-ReLU-
 conv; mask logits are formed at stride 8 and upsampled (dot product and bilinear upsampling
@@ -8,6 +10,8 @@ commute, so this equals upsampling the features first at a fraction of the cost)
 """
 
 from __future__ import annotations
+
+import math
 
 import flax.linen as nn
 import jax
@@ -23,7 +27,8 @@ class MapHead(nn.Module):
     def __call__(self, mem):
         """mem f32[N, C] -> logits f32[N, num_classes]."""
         y = nn.relu(nn.Dense(self.cfg.embed_dim, name="fc1")(mem))
-        return nn.Dense(self.cfg.num_classes, name="fc2")(y)
+        prior = nn.initializers.constant(-math.log(99.0))    # sigmoid(b) = 0.01
+        return nn.Dense(self.cfg.num_classes, bias_init=prior, name="fc2")(y)
 
 
 def upsample(x, shape):

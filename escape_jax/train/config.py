@@ -26,6 +26,8 @@ class PerceptionTrainConfig:
     dense_sampling: bool = True   # train OME through dense interpolation matrices: the same
                                   # numbers as the gather, half its forward + backward cost on
                                   # CPU at the cpu preset (the gather's backward is a scatter)
+    init: str = ""                # an exported perception folder to start from (fine-tuning);
+                                  # "" starts from the seed's initialisation
     checkpoint_every: int = 200
     log_every: int = 10
     seed: int = 0

@@ -27,6 +27,7 @@ from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
+from escape_jax.train.checkpoint import CheckpointError, load_params, read_meta
 from escape_jax.train.config import PerceptionTrainConfig
 from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
 from escape_jax.train.loop import fit
@@ -125,8 +126,33 @@ def compiled_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig):
 
 
 def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainState:
+    """Fresh parameters from the seed, or those of the exported folder `tcfg.init` (its
+    parameters replace the fresh ones; parameters it lacks, such as a `class_embed` table
+    added for fine-tuning, keep their initial values)."""
     params = mapping.init_params(tcfg.seed, mcfg)
+    if tcfg.init:
+        params = _start_from(tcfg.init, mcfg, params)
     return TrainState(step=jnp.int32(0), params=params, opt_state=tx.init(params))
+
+
+FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout")   # same params otherwise
+
+
+def _start_from(folder: str, mcfg: MappingConfig, fresh):
+    theirs = read_meta(folder).get("mapping", {})
+    ours = dataclasses.asdict(mcfg)
+    diff = sorted(k for k in ours if k not in FREE_KEYS and theirs.get(k, ours[k]) != ours[k])
+    if diff:
+        raise CheckpointError(f"{folder}: trained with another mapping config "
+                              f"(differs in {', '.join(diff)}); cannot start from it")
+    # a key the folder's meta lacks was at its default then (older runs)
+    like_cfg = dataclasses.replace(mcfg, **{f.name: theirs.get(f.name, f.default)
+                                            for f in dataclasses.fields(MappingConfig)
+                                            if f.name in FREE_KEYS})
+    loaded, _ = load_params(folder, mapping.init_params(0, like_cfg))
+    have = {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(loaded)[0]}
+    return jax.tree_util.tree_map_with_path(
+        lambda k, v: have.get(jax.tree_util.keystr(k), v), fresh)
 
 
 def run_meta(tcfg, mcfg, data: str) -> dict:

@@ -91,3 +91,28 @@ def test_export_and_load_params(runs, tmp_path):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         load_params(tmp_path / "nowhere", like.params)
+
+
+def test_init_starts_from_an_exported_run(runs, tmp_path):
+    import dataclasses
+
+    from escape_jax.model.config import MappingConfig
+    from escape_jax.train.checkpoint import export_params
+    from escape_jax.train.perception import compiled_step, init_state
+
+    root, full, _ = runs
+    mcfg = MappingConfig.tiny()
+    tx = compiled_step(mcfg, CFG)[1]
+    out = export_params(root / "full", tmp_path / "stage1", init_state(mcfg, CFG, tx))
+    tuned = dataclasses.replace(CFG, init=str(out))
+    # soft pooling has the same params; a class_embed table is new and keeps its init
+    start = init_state(MappingConfig.tiny(pooling="soft", class_embed=True), tuned, tx)
+    grounder = start.params["params"]["grounder"]
+    assert grounder.pop("class_embed").shape == (87, 16)
+    for a, b in zip(jax.tree.leaves(full.params), jax.tree.leaves(start.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert int(start.step) == 0
+    with pytest.raises(CheckpointError, match="embed_dim"):
+        init_state(MappingConfig.tiny(embed_dim=32), tuned, tx)
+    with pytest.raises(CheckpointError, match="no meta.json"):
+        init_state(mcfg, dataclasses.replace(CFG, init=str(tmp_path / "nowhere")), tx)
