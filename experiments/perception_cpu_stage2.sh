@@ -1,17 +1,27 @@
 #!/usr/bin/env bash
-# Stage 2 of the shipped cpu run: start from stage 1 (experiments/perception_cpu.sh, hard
-# pooling, 480 steps) and fine-tune with the cpu preset's soft pooling; resume with the same
-# command after an interruption. Then retrain the monitor on the new maps and evaluate.
+# Stages 2 and 3 of the shipped cpu run, each fine-tuning the previous one's export; resume
+# with the same command after an interruption. Stage 2: the cpu preset's soft pooling and class
+# vectors, from stage 1 (experiments/perception_cpu.sh, hard pooling, 480 steps). Stage 3: adds
+# soft-Dice terms to both losses. Then the monitor learns on the final maps, and evaluation.
 set -euo pipefail
-STAGE1=${STAGE1:-runs/perception_cpu_stage1}   # the export of stage 1 (python -m escape_jax.train.export runs/perception_cpu)
-RESUME=$([ -d runs/perception_cpu2/checkpoints ] && echo --resume || true)
-escape train perception --preset cpu --data runs/data/train --workdir runs/perception_cpu2 $RESUME \
-  --set init=$STAGE1 --set batch=2 --set window=8 --set steps=150 --set warmup=10 --set lr=6e-4 \
-  --set pos_weight=10 --set img_pos_weight=2 --set checkpoint_every=20 --set log_every=5
-python -m escape_jax.train.export runs/perception_cpu2
-RESUME=$([ -d runs/monitor_cpu2/checkpoints ] && echo --resume || true)
-escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu2 $RESUME \
+stage() {  # stage WORKDIR INIT EXPORT SETTINGS...
+  local dir=$1 init=$2 out=$3; shift 3
+  if [ ! -f "$out/meta.json" ]; then
+    RESUME=$([ -d "$dir/checkpoints" ] && echo --resume || true)
+    escape train perception --preset cpu --data runs/data/train --workdir "$dir" $RESUME \
+      --set init="$init" --set batch=2 --set window=8 --set pos_weight=10 --set img_pos_weight=2 \
+      --set log_every=5 "$@"
+    python -m escape_jax.train.export "$dir" --out "$out"
+  fi
+}
+stage runs/perception_cpu2 runs/perception_cpu_stage1 runs/perception_cpu_stage2 \
+  --set steps=150 --set warmup=10 --set lr=6e-4 --set checkpoint_every=20
+stage runs/perception_cpu3 runs/perception_cpu_stage2 runs/perception_cpu_stage3 \
+  --set steps=90 --set warmup=5 --set lr=4e-4 --set dice_map=1 --set dice_img=1 --set checkpoint_every=10
+python -m escape_jax.train.export runs/perception_cpu3      # -> the shipped perception_cpu
+RESUME=$([ -d runs/monitor_cpu3/checkpoints ] && echo --resume || true)
+escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu3 $RESUME \
   --set steps=600 --set checkpoint_every=50 --set log_every=5
-python -m escape_jax.train.export runs/monitor_cpu2
+python -m escape_jax.train.export runs/monitor_cpu3
 escape eval perception --data runs/data/valid_seen --split valid_seen --json
 escape eval perception --data runs/data/dev_unseen --split dev_unseen --json

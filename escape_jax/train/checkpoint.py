@@ -9,6 +9,7 @@ loudly instead of continuing silently.
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import jax
@@ -88,6 +89,11 @@ def export_params(src_workdir: str | Path, dst: str | Path, like) -> Path:
     state, meta, step = ck.restore_latest(like)
     ck.close()
     dst = Path(dst).resolve()
+    if dst.exists():
+        if not (dst / "meta.json").is_file():
+            raise CheckpointError(f"{dst}: exists and is not an exported checkpoint; "
+                                  "not overwriting it")
+        shutil.rmtree(dst)                       # replace the previous export whole
     mgr = ocp.CheckpointManager(dst, options=ocp.CheckpointManagerOptions(max_to_keep=1, create=True))
     mgr.save(step, args=ocp.args.Composite(params=ocp.args.StandardSave(state.params),
                                            meta=ocp.args.JsonSave({**meta, "step": step})),

@@ -22,6 +22,9 @@ class PerceptionTrainConfig:
     lambda_img: float = 1.0       # the paper's lambda
     pos_weight: float = 4.0       # up-weights the rare positive map cells in the BCE
     img_pos_weight: float = 1.0   # the same for the grounding masks' pixels
+    dice_map: float = 0.0         # weight of a soft-Dice term per class present in the map label
+                                  # (0: BCE alone, as the paper); counters the ~1e-4 positive rate
+    dice_img: float = 0.0         # the same for the grounding masks of the present classes
     classes_per_frame: int = 6    # grounding targets per frame (present classes first)
     dense_sampling: bool = True   # train OME through dense interpolation matrices: the same
                                   # numbers as the gather, half its forward + backward cost on

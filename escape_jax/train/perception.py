@@ -2,7 +2,9 @@
 
 L = L_map + lambda * L_img (paper section 3.2): binary cross-entropy of the 87-class map logits
 against the cumulative map label at every step, and of the grounding masks (memory-pooled class
-queries scored against 2D features) against the true class masks of the frame.
+queries scored against 2D features) against the true class masks of the frame. Optional
+soft-Dice terms (`dice_map`, `dice_img`; off in the paper preset) weigh each present class
+equally however few cells or pixels it covers.
 
 One jitted `train_step(state, batch) -> (state, metrics)`: `vmap` over the batch's episodes,
 `lax.scan` over each window's frames. Batches are a pure function of (seed, step), so a resumed
@@ -49,6 +51,17 @@ def weighted_bce(logits, labels, pos_weight: float):
     return -jnp.mean(pos_weight * labels * logp + (1.0 - labels) * log1mp)
 
 
+def soft_dice(logits, labels, axes):
+    """Mean over the classes present in `labels` of 1 - soft Dice (sigmoid probabilities);
+    the class axis is the one not in `axes`. 0 when no class is present."""
+    p = jax.nn.sigmoid(logits)
+    y = labels.astype(logits.dtype)
+    inter, total = jnp.sum(p * y, axes), jnp.sum(p + y, axes)
+    present = jnp.sum(y, axes) > 0
+    dice = 1.0 - (2.0 * inter + 1.0) / (total + 1.0)
+    return jnp.sum(jnp.where(present, dice, 0.0)) / jnp.maximum(jnp.sum(present), 1)
+
+
 def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep: dict, rng):
     """(L_map, L_img) averaged over the frames of one window."""
     mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
@@ -58,9 +71,13 @@ def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep:
         key = None if rng is None else jax.random.fold_in(rng, t)
         mem, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=rgb, pose=pose), key)
         l_map = weighted_bce(out.map_logits, map_label, tcfg.pos_weight)
+        if tcfg.dice_map:
+            l_map = l_map + tcfg.dice_map * soft_dice(out.map_logits, map_label, (0, 1))
         masks = mapping.grounding(params, mem, out, classes, size=semantic.shape[0])
         target = semantic[None] == classes[:, None, None]
         l_img = weighted_bce(masks, target, tcfg.img_pos_weight)
+        if tcfg.dice_img:
+            l_img = l_img + tcfg.dice_img * soft_dice(masks, target, (1, 2))
         return mem, (l_map, l_img)
 
     t = jnp.arange(ep["rgb"].shape[0])

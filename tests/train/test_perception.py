@@ -91,6 +91,13 @@ def test_export_and_load_params(runs, tmp_path):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         load_params(tmp_path / "nowhere", like.params)
+    again = export_params(root / "full", out, like)      # same step again: replaced whole
+    assert read_meta(again)["step"] == 4
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("keep me")
+    with pytest.raises(CheckpointError, match="not an exported checkpoint"):
+        export_params(root / "full", tmp_path / "other", like)
+    assert (tmp_path / "other" / "notes.txt").read_text() == "keep me"
 
 
 def test_init_starts_from_an_exported_run(runs, tmp_path):
@@ -116,3 +123,16 @@ def test_init_starts_from_an_exported_run(runs, tmp_path):
         init_state(MappingConfig.tiny(embed_dim=32), tuned, tx)
     with pytest.raises(CheckpointError, match="no meta.json"):
         init_state(mcfg, dataclasses.replace(CFG, init=str(tmp_path / "nowhere")), tx)
+
+
+def test_soft_dice_counts_present_classes_only():
+    import jax.numpy as jnp
+
+    from escape_jax.train.perception import soft_dice
+
+    labels = jnp.zeros((4, 4, 3), bool).at[:2, :2, 0].set(True)
+    right = jnp.where(labels, 20.0, -20.0)
+    assert float(soft_dice(right, labels, (0, 1))) < 1e-3        # class 0 right, 1-2 absent
+    wrong = jnp.where(labels, -20.0, 20.0)
+    assert float(soft_dice(wrong, labels, (0, 1))) > 0.9
+    assert float(soft_dice(wrong, jnp.zeros_like(labels), (0, 1))) == 0.0   # none present
