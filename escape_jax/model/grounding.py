@@ -10,8 +10,9 @@ MLP turns F_c into the query Q_c; the mask logits are the scaled dot products of
 * "soft": a softmax over all cells of class c's map logit, so F_c always comes from the cells
   most likely to hold c, and the image loss also trains the map head through the weights.
 
-`class_embed` adds a learned vector per class to the memory-derived query: the class prior a briefly trained model needs to tell its masks apart before its
-memory holds class-specific features; the paper has no such term. `static_queries` replaces the
+`class_embed` adds a learned vector per class to the memory-derived query: the class prior a
+briefly trained model needs to tell its masks apart before its memory holds class-specific
+features; the paper has no such term. `static_queries` replaces the
 memory-derived query with one learned vector per class (the paper's "w/ SQ").
 """
 

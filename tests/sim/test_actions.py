@@ -122,6 +122,9 @@ def test_clean_under_faucet():
     st, _, _ = do(st, "PickupObject", o["mug"])
     st, ok, _ = do(st, "PutObject", o["sink"])
     assert ok and int(st.obj_parent[o["mug"]]) == o["sink"]
+    # in a basin the put lands at its centre (x 2.3..2.9, z 2.6..3.2), not at the near edge
+    assert abs(float(st.obj_pos[o["mug"]][0]) - 2.6) < 1e-4
+    assert abs(float(st.obj_pos[o["mug"]][2]) - 2.9) < 1e-4
     _, ok, err = do(st, "ToggleObjectOn", o["sink"])
     assert not ok and "cannot be toggled" in err
     st, ok, _ = do(st, "ToggleObjectOn", o["faucet"])
