@@ -217,6 +217,7 @@ TOGGLEABLE_ALL = TOGGLEABLE | {"Microwave", "Faucet", "CoffeeMachine", "Toaster"
                                "Laptop"}
 SLICEABLE_ALL = SLICEABLE
 KNIVES = frozenset({"Knife", "ButterKnife"})
+BASINS = frozenset({"SinkBasin", "BathtubBasin"})
 
 TASK_TYPES = (
     "pick_and_place_simple",
@@ -272,6 +273,7 @@ def type_tables() -> dict[str, np.ndarray]:
         "coolable": flag(COOLABLE),
         "cleanable": flag(CLEANABLE),
         "knife": flag(KNIVES),
+        "basin": flag(BASINS),
         "movable_receptacle": flag(MOVABLE_RECEPTACLES),
         "can_contain": can_contain,   # ALFRED's goal table
         "can_put": can_put,           # what PutObject accepts

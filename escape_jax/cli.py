@@ -126,10 +126,9 @@ def cmd_alfred_collect(a) -> int:
 
 
 def cmd_train_perception(a) -> int:
+    from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import PerceptionTrainConfig, preset
     from escape_jax.train.perception import train
-
-    from escape_jax.model.config import MappingConfig
 
     cfg = preset(PerceptionTrainConfig, a.preset, **_overrides(a.set))
     mcfg = MappingConfig.preset(cfg.mapping, **_overrides(a.map_set))

@@ -2,7 +2,7 @@
 # Stage 1 of the shipped cpu run: collect replayed expert frames and train the cpu preset with
 # the paper's hard pooling and no class vectors (resume with the same command after an
 # interruption); export it to runs/perception_cpu_stage1 for stage 2
-# (experiments/perception_cpu_stage2.sh), which fine-tunes it into the shipped checkpoint.
+# (experiments/perception_cpu_finetune.sh), which fine-tunes it into the shipped checkpoint.
 set -euo pipefail
 [ -f runs/data/train/index.jsonl ]      || escape alfred collect --split train --every 16 --limit 400 --out runs/data/train
 [ -f runs/data/valid_seen/index.jsonl ] || escape alfred collect --split valid_seen --every 6 --limit 40 --out runs/data/valid_seen

@@ -164,7 +164,7 @@ def _coord_id(entry) -> str | None:
     typ, c = entry
     p = np.array([c[0], c[4], c[2]], np.float64) / 4.0
     key = sizes.pose_key(typ, p)
-    if typ in ("SinkBasin", "BathtubBasin"):
+    if typ in cat.BASINS:
         key = sizes.pose_key(typ.replace("Basin", ""), p) + "|" + typ
     return key
 
@@ -532,10 +532,10 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
             if x["target"] != f.object_id:
                 _clear_sight(f, x["cam"] + np.array([0, CAMERA_HEIGHT, 0], np.float32), x["pos"])
     for g in fixtures:                         # a basin is a hole in the counter around it
-        if g.type not in ("SinkBasin", "BathtubBasin"):
+        if g.type not in cat.BASINS:
             continue
         for f in fixtures:
-            if f is g or f.type in cat.OPENABLE or f.type in ("SinkBasin", "BathtubBasin"):
+            if f is g or f.type in cat.OPENABLE or f.type in cat.BASINS:
                 continue
             overlap = np.minimum(f.hi, g.hi) - np.maximum(f.lo, g.lo)
             if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > g.hi[1] - 0.02:
@@ -544,7 +544,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
     for f in fixtures:
         if f.type not in BINS:
             for g in fixtures:
-                if g is not f and g.type not in ("SinkBasin", "BathtubBasin") and (
+                if g is not f and g.type not in cat.BASINS and (
                         g.type in cat.OPENABLE or vol(g) < vol(f)):
                     _carve(f, g.lo, g.hi)
 
@@ -777,7 +777,7 @@ def add_plan(sb: SceneBuilder, plan: PlanModel) -> dict[str, int]:
                 sb.add_box(i, lo, hi)
         index[f.object_id] = i
     basins = [(i, f) for f in plan.fixtures for i in [index[f.object_id]]
-              if f.type in ("SinkBasin", "BathtubBasin")]
+              if f.type in cat.BASINS]
     for f in plan.fixtures:
         if f.type == "Faucet" and basins:
             p = (f.lo + f.hi) / 2

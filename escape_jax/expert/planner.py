@@ -223,8 +223,9 @@ class _Expert:
 
     def _costs(self, reqs=()):
         """f64[N,4,H] steps to each pose, prev: walking happens at WALK_HORIZON (ALFRED's
-        expert looks down to 45 to move and then to the target), and a horizon off the one
-        that centres the first target costs CENTRE_WEIGHT per 15 degrees."""
+        expert looks down to 45 to move and then to the target), a horizon off the one that
+        centres the last target costs CENTRE_WEIGHT per 15 degrees, and standing away from it
+        NEAR_WEIGHT per 0.25 m."""
         ix, iz, r, h0 = self.pose()
         dist, prev = navlib.bfs(self.nav, (ix, iz, r))
         d = dist[self.cells[:, 0], self.cells[:, 1], :].astype(np.float64)     # [N,4]
@@ -236,11 +237,13 @@ class _Expert:
             walk_look = (abs(h0 - self.walk_horizon) + np.abs(self.hs - self.walk_horizon)) / 15.0
         cost = np.where((d == 0)[:, :, None], look_here[None, None, :],
                         d[:, :, None] + walk_look[None, None, :])
-        if reqs and self.centre_weight:
-            o, st = reqs[-1]
-            lo, hi = self.box(st, o)
-            c = (lo + hi) / 2
-            flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])
+        if not reqs:
+            return cost, prev
+        o, st = reqs[-1]
+        lo, hi = self.box(st, o)
+        c = (lo + hi) / 2
+        flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])     # [N] to the target
+        if self.centre_weight:
             down = np.degrees(np.arctan2(self.floor_y + self.cfg.camera_height - c[1], flat))
             tilt = np.abs(self.hs[None, :] - down[:, None])[:, None, :]              # [N,1,H]
             cost = cost + self.centre_weight * tilt / 15.0
@@ -248,13 +251,9 @@ class _Expert:
             bearing = np.degrees(np.arctan2(c[0] - self.xz[:, 0], c[2] - self.xz[:, 1]))
             off = np.abs((bearing[:, None] - YAWS[None, :] + 180) % 360 - 180)      # [N,4]
             cost = cost + self.centre_weight * off[:, :, None] / 15.0
-        if reqs and self.near_weight:
+        if self.near_weight:
             # poses near the target win whatever the route to them (ALFRED's expert walks to a
             # viewpoint chosen per object, not per start)
-            o, st = reqs[-1]
-            lo, hi = self.box(st, o)
-            c = (lo + hi) / 2
-            flat = np.hypot(self.xz[:, 0] - c[0], self.xz[:, 1] - c[2])
             cost = cost + self.near_weight * (flat / self.cfg.cell)[:, None, None]
         return cost, prev
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
@@ -124,9 +123,6 @@ def object_distance(state: WorldState, obj: jax.Array, camera_height: float) -> 
     return jnp.linalg.norm(state.agent_xz - nearest)
 
 
-_BASINS = np.array([t in ("SinkBasin", "BathtubBasin") for t in cat.SIM_TYPES])
-
-
 def _placement(state: WorldState, recep: jax.Array, obj: jax.Array) -> jax.Array:
     """Where a put object lands: of 3x3 spots on the receptacle's surface, the free one nearest
     the agent (THOR drops it where the agent sees it), else the free-most one. In a basin it
@@ -143,7 +139,7 @@ def _placement(state: WorldState, recep: jax.Array, obj: jax.Array) -> jax.Array
     d = jnp.min(jnp.where(others[None, :], d, 1e3), axis=1)               # [9]
     near = jnp.linalg.norm(spots[:, jnp.array([0, 2])] - state.agent_xz[None, :], axis=-1)
     centre = jnp.linalg.norm(spots[:, jnp.array([0, 2])] - spots[:1, jnp.array([0, 2])], axis=-1)
-    near = jnp.where(jnp.asarray(_BASINS)[sc.obj_type[recep]], centre, near)
+    near = jnp.where(_tables()["basin"][sc.obj_type[recep]], centre, near)
     return spots[jnp.argmax(jnp.where(d > 0.12, 1e3 - near, d))]
 
 
