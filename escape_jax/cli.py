@@ -88,7 +88,8 @@ def cmd_expert(a) -> int:
 
     return expert_main(data=a.data, layouts=a.layouts, split=a.split, limit=a.limit,
                        as_json=a.json, procedural=a.procedural, stride=a.stride,
-                       instances=a.instances)
+                       instances=a.instances,
+                       **({} if a.near_weight is None else {"near_weight": a.near_weight}))
 
 
 # -- language -----------------------------------------------------------------------------
@@ -230,6 +231,10 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--instances", choices=("alfred", "nearest"), default="alfred",
                     help="which instances to use: those ALFRED's expert used, first (compares "
                          "routes with L*), or the expert's own (nearest by path cost)")
+    ex.add_argument("--near-weight", type=float, default=None,
+                    help="on ALFRED episodes, the steps a pose 0.25 m farther from the target "
+                         "costs (default planner.NEAR_WEIGHT, fitted on train; 0: the pose "
+                         "cheapest to reach)")
     ex.set_defaults(fn=cmd_expert)
 
     pa = sub.add_parser("parse", help="parse an instruction into task parameters and subgoals")

@@ -25,3 +25,12 @@ def test_overrides_are_typed():
                                                                  "d": "cpu"}
     with pytest.raises(ValueError, match="KEY=VALUE"):
         cli._overrides(["oops"])
+
+
+def test_expert_style_options_parse():
+    a = cli.build_parser().parse_args(["expert", "--instances", "nearest", "--near-weight", "0"])
+    assert a.instances == "nearest" and a.near_weight == 0.0
+    a = cli.build_parser().parse_args(["expert"])
+    assert a.instances == "alfred" and a.near_weight is None      # planner.NEAR_WEIGHT
+    assert cli.main(["train", "perception", "--data", "d", "--workdir", "w",
+                     "--map-set", "pooling=max"]) == 2

@@ -36,7 +36,9 @@ NEAR_WEIGHT = 20.0          # cost per 0.25 m between a pose and the target: ALF
                             # walks the shortest route (checked: its navigation between two
                             # interactions is BFS-shortest on our grids) to a viewpoint chosen
                             # per object, not per start; 20 was fitted on train (40 episodes,
-                            # every 150th: length ratio 0.70 at 0, 0.93 at 8, 0.95 at 20)
+                            # every 150th, ALFRED's instances: length ratio 0.77 at 0, 0.93 at
+                            # 8, 0.95 at 20; `escape expert --split train --stride 150
+                            # --limit 40 --near-weight W`)
 
 
 @functools.partial(jax.jit, static_argnums=3)

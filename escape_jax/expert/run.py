@@ -17,7 +17,7 @@ import json
 import time
 
 from escape_jax.config import SimConfig
-from escape_jax.expert.planner import ExpertResult, solve
+from escape_jax.expert.planner import NEAR_WEIGHT, ExpertResult, solve
 from escape_jax.sim import rooms
 
 
@@ -45,9 +45,10 @@ def alfred_instances(traj: dict, info) -> frozenset:
     return frozenset(out)
 
 
-def run_expert(state, info, task, env, prefer=frozenset()) -> dict:
+def run_expert(state, info, task, env, prefer=frozenset(), near_weight: float = NEAR_WEIGHT
+               ) -> dict:
     """Solve one episode; a JSON-ready summary (success, length, goal conditions, failures)."""
-    res: ExpertResult = solve(state, info, task, env, prefer=prefer)
+    res: ExpertResult = solve(state, info, task, env, prefer=prefer, near_weight=near_weight)
     return {"success": bool(res.success), "length": res.length, "goal": list(res.goal),
             "failures": res.failures, "error": res.error}
 
@@ -77,7 +78,8 @@ def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg
 
 
 def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=None,
-                   log=None, stride: int = 1, instances: str = "alfred") -> list[dict]:
+                   log=None, stride: int = 1, instances: str = "alfred",
+                   near_weight: float = NEAR_WEIGHT) -> list[dict]:
     from escape_jax.sim.env import Env
 
     if instances not in INSTANCES:
@@ -89,7 +91,7 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
     for traj, state, info, task, ecfg in alfred_episodes(data, layouts, split, limit, cfg, stride):
         env = envs.setdefault(ecfg, Env(ecfg))
         prefer = alfred_instances(traj, info) if instances == "alfred" else frozenset()
-        r = run_expert(state, info, task, env, prefer)
+        r = run_expert(state, info, task, env, prefer, near_weight)
         n += 1
         if r["success"]:
             solved += 1
@@ -103,7 +105,8 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
     ratio = (sum(ours) / len(ours)) / (sum(theirs) / len(theirs)) if ours else float("nan")
     return [
         {"name": "expert_solve_rate", "value": solved / n, "unit": "fraction", "n": n,
-         "split": split, "stride": stride, "instances": instances, "goal": ">= 0.98",
+         "split": split, "stride": stride, "instances": instances,
+         "near_weight": near_weight, "goal": ">= 0.98",
          "seconds": round(time.time() - t0, 1)},
         {"name": "expert_length_ratio", "value": ratio, "unit": "ratio", "n": len(ours),
          "split": split, "instances": instances, "goal": "0.85 .. 1.15",
@@ -141,13 +144,14 @@ def procedural_metrics(n: int, cfg: SimConfig | None = None, seed0: int = 0, log
 
 
 def main(data=None, layouts=None, split="valid_seen", limit=None, as_json=False,
-         procedural=0, stride: int = 1, instances: str = "alfred") -> int:
+         procedural=0, stride: int = 1, instances: str = "alfred",
+         near_weight: float = NEAR_WEIGHT) -> int:
     """`escape expert`: ALFRED-derived episodes of `split` (at most `limit`; 0 skips them),
     plus `procedural` procedural episodes; prints one line per figure."""
     if limit == 0 and not procedural:
         raise ValueError("nothing to run: --limit 0 and no --procedural episodes")
     lines = [] if limit == 0 else alfred_metrics(data, layouts, split, limit, stride=stride,
-                                                    instances=instances)
+                                                    instances=instances, near_weight=near_weight)
     if procedural:
         lines += procedural_metrics(procedural)
     for line in lines:
