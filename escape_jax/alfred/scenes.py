@@ -561,10 +561,10 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
                 if f.type in cat.OPENABLE:
                     _sight_through_front(f, eye, x["pos"])
     for g in fixtures:                         # a basin is a hole in the counter around it
-        if g.type not in cat.BASINS:
+        if g.type not in cat.BASINS:          # (not in the faucet that hangs over it)
             continue
         for f in fixtures:
-            if f is g or f.type in cat.OPENABLE or f.type in cat.BASINS:
+            if f is g or f.type in cat.OPENABLE or f.type in cat.BASINS or f.type == "Faucet":
                 continue
             overlap = np.minimum(f.hi, g.hi) - np.maximum(f.lo, g.lo)
             if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > g.hi[1] - 0.02:

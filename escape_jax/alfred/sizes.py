@@ -25,6 +25,9 @@ from escape_jax.sim.actions import AGENT_BODY_HEIGHT
 SIZES_FILE = Path(__file__).resolve().parent.parent / "data" / "alfred" / "scenes" / "type_sizes.json"
 AGENT_Y_TO_FLOOR = AGENT_BODY_HEIGHT   # init_action.y minus the floor height (alfred.md section 8)
 IMAGE = 300                # ALFRED's frame side: the recorded boxes are in these pixels
+# A recorded box names its first and last pixel; pixel j spans [j, j + 1) of the projection's
+# pixel-edge coordinates (the renderer samples it at j + 0.5), so its far edges are one further.
+FAR_EDGES = np.array([0.0, 0.0, 1.0, 1.0], np.float32)
 NAV = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
 
 
@@ -150,10 +153,11 @@ def _soft_clip(x, lo, hi, sharp):
 
 
 def project_box(lo, hi, cam, yaw, hor, camera_height=1.576, fov_deg=60.0, image=IMAGE, sharp=None):
-    """2D box [x1, y1, x2, y2] (pixels) of world boxes [lo, hi] seen from cameras at floor
-    position `cam` (x, floor_y, z). Batched over leading axes. Corners behind the camera are
-    pushed onto a near plane on their own side, which over-estimates a box that wraps round the
-    camera; fine for a fit. `sharp` softens the image-border clip for gradients."""
+    """2D box [x1, y1, x2, y2] (pixel-edge coordinates: a recorded box plus FAR_EDGES) of world
+    boxes [lo, hi] seen from cameras at floor position `cam` (x, floor_y, z). Batched over
+    leading axes. Corners behind the camera are pushed onto a near plane on their own side,
+    which over-estimates a box that wraps round the camera; fine for a fit. `sharp` softens
+    the image-border clip for gradients."""
     f = focal(fov_deg, image)
     corners = jnp.stack([jnp.stack([jnp.where(i & 1, hi[..., 0], lo[..., 0]),
                                     jnp.where(i & 2, hi[..., 1], lo[..., 1]),
@@ -167,7 +171,7 @@ def project_box(lo, hi, cam, yaw, hor, camera_height=1.576, fov_deg=60.0, image=
     u = image / 2 + f * jnp.sum(d * right[..., None, :], -1) / zc
     v = image / 2 - f * jnp.sum(d * up[..., None, :], -1) / zc
     box = jnp.stack([u.min(-1), v.min(-1), u.max(-1), v.max(-1)], -1)
-    return _soft_clip(box, 0.0, image - 1.0, sharp)
+    return _soft_clip(box, 0.0, float(image), sharp)
 
 
 def box_iou(a, b):
@@ -212,7 +216,7 @@ def _fit(idx, pos, rot, cam, yaw, hor, bbox, weight, prior_half, prior_off, prio
         half = jnp.exp(p["log_half"])[idx]
         lo, hi = world_box(pos, half, p["off"][idx], rot)
         pred = project_box(lo, hi, cam, yaw, hor, sharp=0.2)
-        err = jnp.abs(pred - bbox) / IMAGE
+        err = jnp.abs(pred - (bbox + FAR_EDGES)) / IMAGE
         err = jnp.where(err < 0.02, 0.5 * err ** 2 / 0.02, err - 0.01)
         total = jnp.maximum(jnp.sum(weight), 1.0)
         data = jnp.sum(weight[:, None] * err) / total

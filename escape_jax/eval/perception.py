@@ -14,6 +14,8 @@ at most `frames` frames; its map label is rendered at the model's input size, as
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -31,8 +33,10 @@ def _miou(inter: np.ndarray, union: np.ndarray) -> float:
     return float(np.mean(inter[ok] / union[ok])) if ok.any() else 0.0
 
 
+@functools.lru_cache(maxsize=8)
 def make_episode_eval(mcfg: MappingConfig):
-    """Jitted (params, rgb[T], pose[T], map_label[T], semantic[T], valid[T]) -> per-class sums."""
+    """Jitted (params, rgb[T], pose[T], map_label[T], semantic[T], valid[T]) -> per-class sums,
+    compiled once per process and config."""
     k = cat.NUM_CLASSES
 
     def run(params, rgb, pose, map_label, semantic, valid):

@@ -28,6 +28,27 @@ def test_projection_of_a_box_ahead_is_centred():
     assert up[3] < box[1]
 
 
+def _recorded(box):
+    """The box ALFRED records for a projected extent: first and last pixel whose centre it covers."""
+    box = np.asarray(box)
+    return np.array([np.ceil(box[0] - 0.5), np.ceil(box[1] - 0.5),
+                     np.floor(box[2] - 0.5), np.floor(box[3] - 0.5)], np.float32)
+
+
+def test_a_recorded_box_ends_one_pixel_before_its_far_edges():
+    rng = np.random.default_rng(1)
+    gaps = []
+    for _ in range(200):
+        lo = jnp.asarray([rng.uniform(-0.5, 0.3), rng.uniform(1.2, 1.6), rng.uniform(0.8, 2.5)])
+        hi = lo + jnp.asarray(rng.uniform(0.05, 0.3, 3))
+        box = np.asarray(sizes.project_box(lo, hi, jnp.zeros(3), 0.0, 0.0))
+        gaps.append(box - _recorded(box))
+    gaps = np.array(gaps)
+    # near edges: the first covered pixel starts within half a pixel; far edges: one pixel more
+    np.testing.assert_allclose(gaps.mean(0), sizes.FAR_EDGES, atol=0.1)
+    assert np.abs(gaps - sizes.FAR_EDGES).max() <= 0.5 + 1e-4
+
+
 def test_fit_recovers_a_box_from_views():
     rng = np.random.default_rng(0)
     half, off = np.array([0.2, 0.1, 0.05]), np.array([0.0, 0.1, 0.0])
@@ -36,7 +57,7 @@ def test_fit_recovers_a_box_from_views():
     for _ in range(12):
         cam = np.array([rng.uniform(-0.5, 0.5), 0.0, rng.uniform(0.6, 1.2)], np.float32)
         lo, hi = pos + off - half, pos + off + half
-        bbox = np.asarray(sizes.project_box(jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(cam), 0.0, 45.0))
+        bbox = _recorded(sizes.project_box(jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(cam), 0.0, 45.0))
         samples.append(dict(key="k", pos=pos, rot=0.0, cam=cam, yaw=0.0, horizon=45.0, bbox=bbox))
     fit = sizes.fit_boxes(samples, ["k"], {"k": (np.full(3, 0.12, np.float32), np.zeros(3, np.float32))},
                           steps=400, prior_weight=0.01)

@@ -11,7 +11,9 @@ from tests.sim.helpers import kitchen_state
 CFG = SimConfig.tiny(resolution=32)
 
 
-def _record():
+@pytest.fixture(scope="module")
+def recorded():
+    """(env, record, object slots) of a short toy trajectory, recorded once for the module."""
     env = Env(CFG)
     st, _, o = kitchen_state(xz=(0.75, 1.5), yaw=0, horizon=30)
     pick = (A.PICKUP, cat.CLASS_ID["Apple"])
@@ -20,8 +22,8 @@ def _record():
     return env, record_trajectory(env, st, steps, {"source": "toy"}, grid=24), o
 
 
-def test_record_write_read_and_windows(tmp_path):
-    env, rec, o = _record()
+def test_record_write_read_and_windows(tmp_path, recorded):
+    env, rec, o = recorded
     assert rec.length == 4 and rec.success.tolist() == [True, True, True, True]
     assert rec.monitor[2, cat.CLASS_ID["Apple"]]               # in reach before the pickup
     write_records(tmp_path, [rec, rec])
@@ -52,10 +54,10 @@ def test_corrupt_and_missing(tmp_path):
         read_record(bad)
 
 
-def test_a_record_written_before_shelves_reads_without_them(tmp_path):
+def test_a_record_written_before_shelves_reads_without_them(tmp_path, recorded):
     from escape_jax.sim.state import NO_SHELF
 
-    _, rec, _ = _record()
+    _, rec, _ = recorded
     write_records(tmp_path, [rec])
     z = dict(np.load(tmp_path / "000000.npz"))
     del z["scene.shelf_y"]
@@ -65,10 +67,10 @@ def test_a_record_written_before_shelves_reads_without_them(tmp_path):
     assert (old.scene["shelf_y"] == NO_SHELF).all()
 
 
-def test_window_labels_count_from_the_window_start(tmp_path):
+def test_window_labels_count_from_the_window_start(tmp_path, recorded):
     from escape_jax.train.dataset import batched_renderer, window_labeller
 
-    _, rec, _ = _record()
+    _, rec, _ = recorded
     write_records(tmp_path, [rec])
     ds = TrajectoryDataset(tmp_path)
     render, labeller = batched_renderer(CFG), window_labeller(CFG, 24)

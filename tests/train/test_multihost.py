@@ -1,4 +1,5 @@
-"""Two processes (one CPU device each, `jax.distributed` with gloo collectives) train like one."""
+"""Two processes (one CPU device each, `jax.distributed` with gloo collectives) train like one
+process on one device."""
 
 import json
 import os
@@ -47,11 +48,12 @@ def _run(n, root):
     return [json.loads(o.strip().splitlines()[-1]) for o, _ in outs]
 
 
-def test_two_processes_match_one(tmp_path):
-    (one,) = _run(1, tmp_path / "one")
+def test_two_processes_match_one(tmp_path, one_and_two_devices):
+    """Against the one-device run of the sharding fixture (the same tiny run, one process)."""
+    one = one_and_two_devices
     lead, other = _run(2, tmp_path / "two")
     assert lead["log_rows"] == 2 and other["log_rows"] == 0      # one writer for the log
-    assert abs(lead["loss"] - one["loss"]) <= 1e-5 * max(1.0, abs(one["loss"]))
+    assert abs(lead["loss"] - one["loss_one"]) <= 1e-5 * max(1.0, abs(one["loss_one"]))
     for r in (lead, other):                                       # replicated, equal params
-        assert abs(r["abs_sum"] - one["abs_sum"]) <= 1e-5 * one["abs_sum"]
-        assert abs(r["first"] - one["first"]) <= 1e-5
+        assert abs(r["abs_sum"] - one["abs_sum_one"]) <= 1e-5 * one["abs_sum_one"]
+        assert abs(r["first"] - one["first_one"]) <= 1e-5
