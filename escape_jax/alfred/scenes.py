@@ -560,17 +560,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
                 _clear_sight(f, eye, x["pos"])
                 if f.type in cat.OPENABLE:
                     _sight_through_front(f, eye, x["pos"])
-    for g in fixtures:                         # a basin is a hole in the counter around it
-        if g.type not in cat.BASINS:          # (not in the faucet that hangs over it)
-            continue
-        for f in fixtures:
-            if f is g or f.type in cat.OPENABLE or f.type in cat.BASINS or f.type == "Faucet":
-                continue
-            overlap = np.minimum(f.hi, g.hi) - np.maximum(f.lo, g.lo)
-            if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > g.hi[1] - 0.02:
-                f.holes.append(_hole(f, g))
-    for f in fixtures:
-        f.holes += _gaps(f.holes)
+    _cut_basin_holes(fixtures)
     vol = lambda b: float(np.prod(b.hi - b.lo))  # noqa: E731
     for f in fixtures:
         if f.type not in BINS:
@@ -782,6 +772,22 @@ def _sight_through_front(f: Fixture, eye: np.ndarray, target: np.ndarray,
                 f.lo[ax] = max(f.lo[ax], p[ax])
             _set_surface_keep(f)
             return
+
+
+def _cut_basin_holes(fixtures: list[Fixture]) -> None:
+    """A basin is a hole in every fixture around it that reaches above its floor (a counter),
+    but not in an openable, another basin, or the faucet that hangs over it."""
+    for g in fixtures:
+        if g.type not in cat.BASINS:
+            continue
+        for f in fixtures:
+            if f is g or f.type in cat.OPENABLE or f.type in cat.BASINS or f.type == "Faucet":
+                continue
+            overlap = np.minimum(f.hi, g.hi) - np.maximum(f.lo, g.lo)
+            if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > g.hi[1] - 0.02:
+                f.holes.append(_hole(f, g))
+    for f in fixtures:
+        f.holes += _gaps(f.holes)
 
 
 def _hole(f: Fixture, g: Fixture, lip: float = 0.06) -> tuple[np.ndarray, np.ndarray]:

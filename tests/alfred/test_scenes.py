@@ -195,6 +195,19 @@ def test_twin_basins_leave_no_sliver_of_counter_between_them():
     assert scenes._gaps([holes[0], (np.array([-1.1, 0.5, 3.4]), np.array([-0.5, 0.8, 3.5]))]) == []
 
 
+def test_a_basin_cuts_a_hole_in_its_counter_but_not_in_the_faucet_over_it():
+    """FloorPlan4: the faucet's fitted box reaches over the basin; cut, it was hidden."""
+    box = lambda typ, lo, hi: scenes.Fixture(typ + "|x", typ, np.array(lo, np.float32),  # noqa: E731
+                                             np.array(hi, np.float32), front=4)
+    counter = box("CounterTop", [-3.0, 0.79, 0.07], [-0.9, 0.9, 0.69])
+    basin = box("SinkBasin", [-1.74, 0.47, 0.19], [-1.04, 0.91, 0.55])
+    faucet = box("Faucet", [-1.66, 1.30, -0.01], [-1.26, 1.58, 0.33])
+    scenes._cut_basin_holes([counter, basin, faucet])
+    assert len(counter.holes) == 1 and faucet.holes == [] and basin.holes == []
+    (lo, hi), = counter.holes
+    assert lo[0] == pytest.approx(-1.74) and hi[0] == pytest.approx(-1.04)
+
+
 def test_a_fixture_standing_on_another_lowers_its_top_and_one_under_it_lifts_its_bottom():
     table = lambda: scenes.Fixture("SideTable|x", "SideTable", np.array([0.76, 1.12, 0.55], np.float32),  # noqa: E731
                                    np.array([1.22, 1.81, 1.15], np.float32), front=0)
