@@ -7,12 +7,11 @@ import pytest
 from escape_jax import mapping
 from escape_jax.eval.perception import evaluate_perception, monitor_scores
 from escape_jax.model.config import MappingConfig
-from tests.train.toydata import write_toy_dataset
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return write_toy_dataset(tmp_path_factory.mktemp("toy"))
+def data(toy_data):
+    return toy_data
 
 
 def test_monitor_scores_hand_example():

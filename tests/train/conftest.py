@@ -14,10 +14,8 @@ SCRIPT = textwrap.dedent("""
     import jax, numpy as np
     from escape_jax.train.config import PerceptionTrainConfig
     from escape_jax.train.perception import train
-    from tests.train.toydata import write_toy_dataset
-    root = sys.argv[1]
+    root, data = sys.argv[1], sys.argv[2]
     assert jax.device_count() == 2, jax.devices()
-    data = write_toy_dataset(root + "/data")
     cfg = PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2)
     one = train(cfg, data, root + "/one", num_devices=1, quiet=True)
     two = train(cfg, data, root + "/two", num_devices=2, quiet=True)
@@ -32,13 +30,13 @@ SCRIPT = textwrap.dedent("""
 
 
 @pytest.fixture(scope="session")
-def one_and_two_devices(tmp_path_factory):
+def one_and_two_devices(tmp_path_factory, toy_data):
     """The tiny preset trained 2 steps on one and on two forced host devices, in one process:
     {"param_diff", "loss_one", "loss_two", "abs_sum_one", "first_one"}."""
     root = tmp_path_factory.mktemp("sharding")
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
                PYTHONPATH=str(Path(__file__).resolve().parents[2]))
-    out = subprocess.run([sys.executable, "-c", SCRIPT, str(root)], env=env,
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(root), str(toy_data)], env=env,
                          capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])

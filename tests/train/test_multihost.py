@@ -12,7 +12,7 @@ from pathlib import Path
 SCRIPT = textwrap.dedent("""
     import json, sys
     import jax
-    pid, n, port, root = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
+    pid, n, port, root, data = int(sys.argv[1]), int(sys.argv[2]), *sys.argv[3:6]
     if n > 1:
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
         jax.distributed.initialize(coordinator_address="127.0.0.1:" + port, num_processes=n,
@@ -20,9 +20,7 @@ SCRIPT = textwrap.dedent("""
     import numpy as np
     from escape_jax.train.config import PerceptionTrainConfig
     from escape_jax.train.perception import train
-    from tests.train.toydata import write_toy_dataset
     assert jax.process_count() == n and jax.device_count() == n, jax.devices()
-    data = write_toy_dataset(f"{root}/data{pid}")
     st = train(PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2), data, f"{root}/run",
                quiet=True)
     leaves = [np.asarray(x.addressable_data(0), np.float64) for x in jax.tree.leaves(st.params)]
@@ -33,13 +31,13 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-def _run(n, root):
+def _run(n, root, data):
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
     env.pop("XLA_FLAGS", None)
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = str(s.getsockname()[1])
-    procs = [subprocess.Popen([sys.executable, "-c", SCRIPT, str(i), str(n), port, str(root)],
+    procs = [subprocess.Popen([sys.executable, "-c", SCRIPT, str(i), str(n), port, str(root), str(data)],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for i in range(n)]
     outs = [p.communicate(timeout=900) for p in procs]
@@ -48,10 +46,10 @@ def _run(n, root):
     return [json.loads(o.strip().splitlines()[-1]) for o, _ in outs]
 
 
-def test_two_processes_match_one(tmp_path, one_and_two_devices):
+def test_two_processes_match_one(tmp_path, one_and_two_devices, toy_data):
     """Against the one-device run of the sharding fixture (the same tiny run, one process)."""
     one = one_and_two_devices
-    lead, other = _run(2, tmp_path / "two")
+    lead, other = _run(2, tmp_path / "two", toy_data)
     assert lead["log_rows"] == 2 and other["log_rows"] == 0      # one writer for the log
     assert abs(lead["loss"] - one["loss_one"]) <= 1e-5 * max(1.0, abs(one["loss_one"]))
     for r in (lead, other):                                       # replicated, equal params

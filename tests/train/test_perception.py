@@ -5,14 +5,13 @@ import pytest
 from escape_jax.train.checkpoint import CheckpointError
 from escape_jax.train.config import PerceptionTrainConfig
 from escape_jax.train.perception import train
-from tests.train.toydata import write_toy_dataset
 
 CFG = PerceptionTrainConfig.tiny(steps=4, checkpoint_every=2)
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return write_toy_dataset(tmp_path_factory.mktemp("toy"))
+def data(toy_data):
+    return toy_data
 
 
 @pytest.fixture(scope="module")
