@@ -4,7 +4,7 @@
 asked (checking the run's meta), refuses to overwrite a workdir silently, places the state
 replicated and each batch sharded, logs metrics and frames/s as JSON lines, checkpoints every
 `checkpoint_every` steps and at the end, and draws the loss curves. It runs unchanged on
-several processes after `jax.distributed.initialize` (tests/train/test_multihost.py).
+several processes after `jax.distributed.initialize` (tests/train/test_parallel.py).
 """
 
 from __future__ import annotations
