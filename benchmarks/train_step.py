@@ -1,8 +1,10 @@
 """Frames per second of the jitted perception train step, per preset and batch size.
 
 The real `train_step` (vmap over episodes, lax.scan over the window, value_and_grad, AdamW) on
-random frames and labels of the right shapes; data loading is excluded. JSON lines with --json:
-{"name": "train_step_frames_per_s", "preset": ..., "batch": ..., "window": ..., "value": ...}.
+random frames and labels of the right shapes; data loading is excluded. `--objective image`
+times the single-frame image pretraining step instead (a batch is `batch` frames). JSON lines
+with --json: {"name": "train_step_frames_per_s", "preset": ..., "objective": ..., "batch": ...,
+"window": ..., "value": ...}.
 """
 
 from __future__ import annotations
@@ -30,12 +32,17 @@ def fake_batch(m: MappingConfig, t: PerceptionTrainConfig, batch: int, seed: int
             "classes": rng.integers(0, 87, (b, w, t.classes_per_frame)).astype(np.int32)}
 
 
-def measure(preset: str, batch: int, iters: int) -> dict:
-    m = MappingConfig.preset(preset)
-    t = PerceptionTrainConfig.cpu(mapping=preset, batch=batch)
+def measure(preset: str, batch: int, iters: int, objective: str = "joint") -> dict:
+    m = MappingConfig.preset(preset, class_embed=True) if objective == "image" else \
+        MappingConfig.preset(preset)
+    t = PerceptionTrainConfig.cpu(mapping=preset, batch=batch, objective=objective)
     step, tx = compiled_step(m, t)
     state = init_state(m, t, tx)
-    data = jax.tree.map(jnp.asarray, fake_batch(m, t, batch))
+    data = fake_batch(m, t, batch)
+    if objective == "image":
+        data = {"rgb": data["rgb"][:, 0], "semantic": data["semantic"][:, 0]}
+    frames = batch * (1 if objective == "image" else t.window)
+    data = jax.tree.map(jnp.asarray, data)
     t0 = time.perf_counter()
     state, met = step(state, data)
     jax.block_until_ready(met)
@@ -45,8 +52,9 @@ def measure(preset: str, batch: int, iters: int) -> dict:
         state, met = step(state, data)
     jax.block_until_ready(met)
     dt = (time.perf_counter() - t0) / iters
-    return {"name": "train_step_frames_per_s", "preset": preset, "batch": batch,
-            "window": t.window, "value": batch * t.window / dt, "unit": "frames/s",
+    return {"name": "train_step_frames_per_s", "preset": preset, "objective": objective,
+            "batch": batch, "window": 1 if objective == "image" else t.window,
+            "value": frames / dt, "unit": "frames/s",
             "step_s": dt, "compile_s": compile_s, "devices": jax.device_count()}
 
 
@@ -55,11 +63,12 @@ def main() -> None:
     ap.add_argument("--presets", default="tiny,cpu")
     ap.add_argument("--batches", default="1,4")
     ap.add_argument("--iters", type=int, default=3)
+    ap.add_argument("--objective", default="joint", choices=("joint", "image"))
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     for p in a.presets.split(","):
         for b in map(int, a.batches.split(",")):
-            r = measure(p, b, a.iters)
+            r = measure(p, b, a.iters, a.objective)
             print(json.dumps(r) if a.json else
                   f"{p:6s} batch {b:3d}: {r['value']:8.2f} frames/s "
                   f"({r['step_s']:.3f} s/step, compile {r['compile_s']:.1f} s)", flush=True)

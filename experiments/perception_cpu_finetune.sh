@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Stages 2 to 4 of the shipped cpu run, each fine-tuning the previous one's export; resume
+# Stages 2 to 6 of the shipped cpu run, each fine-tuning the previous one's export; resume
 # with the same command after an interruption. Stage 2: the cpu preset's soft pooling and class
 # vectors, from stage 1 (experiments/perception_cpu.sh, hard pooling, 480 steps). Stage 3: adds
-# soft-Dice terms to both losses. Stage 4: more of stage 3 at a lower rate. Then the monitor
-# learns on stage 3's maps (it was trained before stage 4 existed), and evaluation.
+# soft-Dice terms to both losses. Stage 4: more of stage 3 at a lower rate. Stage 5: image
+# pretraining (objective=image: single frames, 16 a step, backbone + pixel head + class vectors
+# only). Stage 6: the joint objective of stage 4 again from stage 5. Then the monitor learns on
+# stage 6's maps, and evaluation.
 set -euo pipefail
 stage() {  # stage WORKDIR INIT EXPORT SETTINGS...
   local dir=$1 init=$2 out=$3; shift 3
@@ -23,11 +25,23 @@ stage runs/perception_cpu3 runs/perception_cpu_stage2 runs/perception_cpu_stage3
 stage runs/perception_cpu4 runs/perception_cpu_stage3 runs/perception_cpu_stage4 \
   --set steps=150 --set warmup=5 --set lr=3e-4 --set dice_map=1 --set dice_img=1 \
   --set checkpoint_every=10 --stop-after 80
-python -m escape_jax.train.export runs/perception_cpu4      # -> the shipped perception_cpu
-RESUME=$([ -d runs/monitor_cpu3/checkpoints ] && echo --resume || true)
-escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu3 $RESUME \
-  --perception runs/perception_cpu_stage3 \
+# Stage 5 (2026-12-15): 1,500 steps of 16 single frames (24,000 frames, ~25 minutes).
+if [ ! -f runs/perception_cpu_stage5/meta.json ]; then
+  RESUME=$([ -d runs/perception_cpu5/checkpoints ] && echo --resume || true)
+  escape train perception --preset cpu --data runs/data/train --workdir runs/perception_cpu5 $RESUME \
+    --set objective=image --set init=runs/perception_cpu_stage4 --set batch=16 \
+    --set img_pos_weight=2 --set dice_img=1 --set steps=1500 --set warmup=50 --set lr=5e-4 \
+    --set checkpoint_every=100 --set log_every=10
+  python -m escape_jax.train.export runs/perception_cpu5 --out runs/perception_cpu_stage5
+fi
+stage runs/perception_cpu6 runs/perception_cpu_stage5 runs/perception_cpu_stage6 \
+  --set steps=200 --set warmup=5 --set lr=3e-4 --set dice_map=1 --set dice_img=1 \
+  --set checkpoint_every=10
+python -m escape_jax.train.export runs/perception_cpu6      # -> the shipped perception_cpu
+RESUME=$([ -d runs/monitor_cpu6/checkpoints ] && echo --resume || true)
+escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu6 $RESUME \
+  --perception runs/perception_cpu_stage6 \
   --set steps=600 --set checkpoint_every=50 --set log_every=5
-python -m escape_jax.train.export runs/monitor_cpu3
+python -m escape_jax.train.export runs/monitor_cpu6
 escape eval perception --data runs/data/valid_seen --split valid_seen --json
 escape eval perception --data runs/data/dev_unseen --split dev_unseen --json

@@ -74,7 +74,7 @@ def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, percept
     for k in range(0, len(items), 32):
         chunk = items[k:k + 32]
         w = ds.window_arrays([(recs[i], t) for i, t in chunk], 1, perception[1].grid_size,
-                             render)
+                             render, maps=False)
         batch = {"rgb": jnp.asarray(w["rgb"][:, 0]),
                  "crop": jnp.asarray(crops[k:k + len(chunk)].astype(np.float32) / 255.0)}
         preds.append(np.asarray(logits_fn(params, batch)) > 0)

@@ -86,6 +86,12 @@ class EpisodicSpatialMemory(nn.Module):
         mem = self.encoder(self.queries, prev, levels, uv, hit, sel, deterministic)
         return mem, self.map_head(mem), feat2d, hit
 
+    def pixels(self, x):
+        """f32[h, w, D]: the 2D object features of a normalised frame alone (no memory), for
+        the image pretraining objective (`PerceptionTrainConfig.objective="image"`)."""
+        _, levels = self.backbone(x[None])
+        return self.pixel_head(levels)[0]
+
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)
 

@@ -12,6 +12,9 @@ class PerceptionTrainConfig:
     """Joint objective L = L_map + lambda * L_img (paper section 3.2), AdamW + warm-up + cosine."""
 
     mapping: str = "cpu"          # MappingConfig preset
+    objective: str = "joint"      # "joint": L_map + lambda L_img over scanned windows (the
+                                  # paper); "image": 2D pretraining of the backbone, pixel head
+                                  # and class vectors on single frames (`batch` frames a step)
     batch: int = 4                # episodes per step (vmapped; sharded over devices)
     window: int = 4               # consecutive frames per episode (lax.scan)
     steps: int = 2000
@@ -34,6 +37,10 @@ class PerceptionTrainConfig:
     checkpoint_every: int = 200
     log_every: int = 10
     seed: int = 0
+
+    def __post_init__(self):
+        if self.objective not in ("joint", "image"):
+            raise ValueError(f"objective must be 'joint' or 'image', got {self.objective!r}")
 
     @classmethod
     def tiny(cls, **kw):

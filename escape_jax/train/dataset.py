@@ -215,7 +215,7 @@ class TrajectoryDataset:
         return idx
 
     @staticmethod
-    def window_arrays(items, length, grid, render, labeller=None) -> dict:
+    def window_arrays(items, length, grid, render, labeller=None, maps: bool = True) -> dict:
         """Arrays of windows [(record, first frame), ...], frames rendered by `render`.
 
         The map label is the trajectory's cumulative one (everything seen since its first
@@ -224,7 +224,7 @@ class TrajectoryDataset:
         empty at the window's start can know. A window reaching past its trajectory's last
         frame repeats that frame, so callers can keep one fixed (compiled) length.
         """
-        states, poses, maps, mons, subs = [], [], [], [], []
+        states, poses, labels, mons, subs = [], [], [], [], []
         for rec, t0 in items:
             start = rec.dynamic["agent_xz"][0]
             frames = np.minimum(np.arange(t0, t0 + length), rec.length)
@@ -232,25 +232,26 @@ class TrajectoryDataset:
                 states.append(rec.state(t))
                 xz = rec.dynamic["agent_xz"][t] - start
                 poses.append([xz[0], xz[1], rec.dynamic["yaw"][t], rec.dynamic["horizon"][t]])
-                if labeller is None:
-                    maps.append(rec.map_label(t, grid))
+                if maps and labeller is None:
+                    labels.append(rec.map_label(t, grid))
             mons.append(rec.monitor[frames])
             subs.append(rec.subgoal[frames])
         stacked = jax.tree.map(lambda *x: jnp.stack(x), *states)
         fr = render(stacked)
         b = len(items)
         shape = lambda x: np.asarray(x).reshape((b, length) + np.shape(x)[1:])  # noqa: E731
-        if labeller is not None:
+        out = {"rgb": shape(fr.rgb), "semantic": shape(fr.semantic),
+               "instance": shape(fr.instance), "depth": shape(fr.depth),
+               "pose": shape(np.asarray(poses, np.float32)),
+               "monitor": np.stack(mons), "subgoal": np.stack(subs)}
+        if maps and labeller is not None:
             origin = np.stack([rec.dynamic["agent_xz"][0] for rec, _ in items])
             per_window = lambda x: x.reshape((b, length) + x.shape[1:])  # noqa: E731
-            maps = np.asarray(labeller(jax.tree.map(per_window, stacked), jax.tree.map(per_window, fr),
-                            jnp.asarray(origin)))
-        else:
-            maps = shape(np.stack(maps))
-        return {"rgb": shape(fr.rgb), "semantic": shape(fr.semantic),
-                "instance": shape(fr.instance), "depth": shape(fr.depth),
-                "pose": shape(np.asarray(poses, np.float32)), "map_label": maps,
-                "monitor": np.stack(mons), "subgoal": np.stack(subs)}
+            out["map_label"] = np.asarray(labeller(jax.tree.map(per_window, stacked),
+                                                   jax.tree.map(per_window, fr), jnp.asarray(origin)))
+        elif maps:
+            out["map_label"] = shape(np.stack(labels))
+        return out
 
 
 @functools.lru_cache(maxsize=8)

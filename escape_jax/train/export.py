@@ -1,6 +1,6 @@
 """Export trained runs into the package's shipped checkpoints (parameters only).
 
-    python -m escape_jax.train.export runs/perception_cpu3 runs/monitor_cpu3
+    python -m escape_jax.train.export runs/perception_cpu6 runs/monitor_cpu6
 
 writes `escape_jax/data/checkpoints/{perception_cpu,monitor_cpu}/` with a `meta.json` that
 records the configs, the data and the step, which is what `escape eval perception` loads;

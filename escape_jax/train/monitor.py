@@ -82,7 +82,7 @@ def predicted_crops(ds: TrajectoryDataset, params, mcfg: MappingConfig, size: in
         for i in range(n):
             rec = ds[i]
             t = min(frames, rec.length + 1)
-            w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render)
+            w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render, maps=False)
             c = np.asarray(scan(params, w["rgb"][0], w["pose"][0]))[:t]
             crops.append(np.round(c * 255).astype(np.uint8))
             items += [(i, k) for k in range(t)]
@@ -131,7 +131,7 @@ def frames_at(ds: TrajectoryDataset, step: int, cfg: MonitorTrainConfig, grid: i
             picks.append(int(rng.integers(len(pool[0]))))
             i, t = pool[0][picks[-1]]
             items.append((ds[i], t))
-    w = ds.window_arrays(items, 1, grid, render)
+    w = ds.window_arrays(items, 1, grid, render, maps=pool is None)
     if pool is None:
         crop = np.asarray(label_crops(cfg.crop)(w["map_label"][:, 0], w["pose"][:, 0]))
     else:

@@ -4,7 +4,10 @@ L = L_map + lambda * L_img (paper section 3.2): binary cross-entropy of the 87-c
 against the cumulative map label at every step, and of the grounding masks (memory-pooled class
 queries scored against 2D features) against the true class masks of the frame. Optional
 soft-Dice terms (`dice_map`, `dice_img`; off in the paper preset) weigh each present class
-equally however few cells or pixels it covers.
+equally however few cells or pixels it covers. `objective="image"` is a cheaper pretraining
+stage (not in the paper): single frames, the masks of all 87 classes scored with the class
+vectors alone, which trains the backbone and pixel head that OME and grounding read ~20x
+faster per frame than the scanned joint objective.
 
 One jitted `train_step(state, batch) -> (state, metrics)`: `vmap` over the batch's episodes,
 `lax.scan` over each window's frames. Batches are a pure function of (seed, step), so a resumed
@@ -29,6 +32,8 @@ from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
+from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
+from escape_jax.model.heads import upsample
 from escape_jax.train.checkpoint import CheckpointError, load_params, read_meta
 from escape_jax.train.config import PerceptionTrainConfig
 from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
@@ -86,23 +91,51 @@ def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep:
     return l_map.mean(), l_img.mean()
 
 
+def frame_loss(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, rgb, semantic):
+    """The image objective of one frame: every class's mask from its class vector and the 2D
+    features (no memory), BCE (+ soft Dice over the present classes) against the true masks."""
+    if not mcfg.class_embed:
+        raise ValueError("objective='image' trains the class vectors: needs a mapping config "
+                         "with class_embed=True")
+    feat = EpisodicSpatialMemory(mcfg).apply(params, normalise_frame(rgb, mcfg.image_size),
+                                             method=EpisodicSpatialMemory.pixels)
+    table = params["params"]["grounder"]["class_embed"]
+    logits = jnp.einsum("kd,hwd->hwk", table, feat) / jnp.sqrt(jnp.float32(mcfg.mask_dim))
+    logits = upsample(logits, semantic.shape[:2])
+    target = semantic[..., None] == jnp.arange(mcfg.num_classes)
+    loss = weighted_bce(logits, target, tcfg.img_pos_weight)
+    if tcfg.dice_img:
+        loss = loss + tcfg.dice_img * soft_dice(logits, target, (0, 1))
+    return loss
+
+
+def image_trainable(params):
+    """bool pytree: what the image objective trains (backbone, pixel head, class vectors)."""
+    def keep(path, _):
+        keys = [getattr(k, "key", None) for k in path]
+        return keys[1] in ("backbone", "pixel_head") or keys[1:3] == ["grounder", "class_embed"]
+    return jax.tree_util.tree_map_with_path(keep, params)
+
+
 def make_train_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx):
     mcfg = dataclasses.replace(mcfg, dense_sampling=tcfg.dense_sampling)
 
     def loss_fn(params, batch, rng):
+        if tcfg.objective == "image":
+            l_img = jax.vmap(lambda r, s: frame_loss(params, mcfg, tcfg, r, s))(
+                batch["rgb"], batch["semantic"]).mean()
+            return l_img, {"l_img": l_img}
         keys = jax.random.split(rng, batch["rgb"].shape[0])
         l_map, l_img = jax.vmap(lambda ep, k: episode_losses(params, mcfg, tcfg, ep, k))(batch, keys)
         l_map, l_img = l_map.mean(), l_img.mean()
-        return l_map + tcfg.lambda_img * l_img, (l_map, l_img)
+        return l_map + tcfg.lambda_img * l_img, {"l_map": l_map, "l_img": l_img}
 
     def train_step(state: TrainState, batch: dict):
         rng = jax.random.fold_in(jax.random.key(tcfg.seed), state.step)
-        (loss, (l_map, l_img)), grads = jax.value_and_grad(loss_fn, has_aux=True)(
-            state.params, batch, rng)
+        (loss, parts), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params, batch, rng)
         updates, opt_state = tx.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
-        metrics = {"loss": loss, "l_map": l_map, "l_img": l_img,
-                   "grad_norm": optax.tree.norm(grads)}
+        metrics = {"loss": loss, **parts, "grad_norm": optax.tree.norm(grads)}
         return TrainState(step=state.step + 1, params=params, opt_state=opt_state), metrics
 
     return train_step
@@ -121,6 +154,13 @@ def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim:
              mcfg: MappingConfig, render, labeller) -> dict:
     """The training batch of `step`: a pure function of (seed, step)."""
     rng = np.random.default_rng([tcfg.seed, step])
+    if tcfg.objective == "image":                  # `batch` single frames of any trajectory
+        items = []
+        for i in rng.integers(0, len(ds), size=tcfg.batch):
+            rec = ds[int(i)]
+            items.append((rec, int(rng.integers(0, rec.length + 1))))
+        w = ds.window_arrays(items, 1, mcfg.grid_size, render, maps=False)
+        return {"rgb": w["rgb"][:, 0], "semantic": w["semantic"][:, 0]}
     usable = ds.usable(tcfg.window)
     picks = rng.choice(len(usable), size=tcfg.batch, replace=len(usable) < tcfg.batch)
     items = []
@@ -138,7 +178,8 @@ def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim:
 @functools.lru_cache(maxsize=8)
 def compiled_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig):
     """(jitted train_step, optimiser) for a configuration, compiled once per process."""
-    tx = make_optimizer(tcfg.lr, tcfg.steps, tcfg.warmup, tcfg.weight_decay, tcfg.clip)
+    tx = make_optimizer(tcfg.lr, tcfg.steps, tcfg.warmup, tcfg.weight_decay, tcfg.clip,
+                        image_trainable if tcfg.objective == "image" else None)
     return jax.jit(make_train_step(mcfg, tcfg, tx), donate_argnums=(0,)), tx
 
 
@@ -191,10 +232,12 @@ def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
     render = batched_renderer(sim)
     labeller = window_labeller(sim, mcfg.grid_size, mcfg.cell)
     step_fn, tx = compiled_step(mcfg, tcfg)
+    image = tcfg.objective == "image"
     return fit(name="perception", state=init_state(mcfg, tcfg, tx), step_fn=step_fn,
                batch_fn=lambda step: batch_at(ds, step, tcfg, sim, mcfg, render, labeller),
-               steps=tcfg.steps, batch=tcfg.batch, frames_per_batch=tcfg.batch * tcfg.window,
+               steps=tcfg.steps, batch=tcfg.batch,
+               frames_per_batch=tcfg.batch * (1 if image else tcfg.window),
                checkpoint_every=tcfg.checkpoint_every, log_every=tcfg.log_every,
                workdir=workdir, meta=run_meta(tcfg, mcfg, data), resume=resume,
                stop_after=stop_after, quiet=quiet, num_devices=num_devices,
-               curves=("loss", "l_map", "l_img"))
+               curves=("loss",) if image else ("loss", "l_map", "l_img"))

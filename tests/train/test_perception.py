@@ -135,3 +135,34 @@ def test_soft_dice_counts_present_classes_only():
     wrong = jnp.where(labels, -20.0, 20.0)
     assert float(soft_dice(wrong, labels, (0, 1))) > 0.9
     assert float(soft_dice(wrong, jnp.zeros_like(labels), (0, 1))) == 0.0   # none present
+
+
+def test_image_objective_trains_only_the_2d_path(data, tmp_path):
+    from escape_jax import mapping
+    from escape_jax.model.config import MappingConfig
+    from escape_jax.config import SimConfig
+    from escape_jax.train.dataset import TrajectoryDataset, batched_renderer
+    from escape_jax.train.perception import batch_at, frame_loss, image_trainable
+
+    mcfg = MappingConfig.tiny(class_embed=True)
+    cfg = PerceptionTrainConfig.tiny(objective="image", batch=4, steps=6, lr=1e-2, warmup=1,
+                                     checkpoint_every=6)
+    sim = SimConfig.default(resolution=mcfg.image_size)
+    first = batch_at(TrajectoryDataset(data), 0, cfg, sim, mcfg, batched_renderer(sim), None)
+    assert set(first) == {"rgb", "semantic"} and first["rgb"].shape[:1] == (4,)
+    start = mapping.init_params(cfg.seed, mcfg)
+    loss = jax.jit(lambda p: jax.vmap(lambda r, s: frame_loss(p, mcfg, cfg, r, s))(
+        first["rgb"], first["semantic"]).mean())
+    end = train(cfg, data, tmp_path / "img", mcfg=mcfg, quiet=True)
+    assert loss(end.params) < loss(start)
+    flat = lambda t: jax.tree_util.tree_flatten_with_path(t)[0]  # noqa: E731
+    for (path, a), (_, b), (_, on) in zip(flat(start), flat(end.params),
+                                          flat(image_trainable(start))):
+        same = np.array_equal(np.asarray(a), np.asarray(b))
+        assert same != on, jax.tree_util.keystr(path)    # frozen: untouched (no weight decay)
+    rows = (tmp_path / "img" / "metrics.jsonl").read_text()
+    assert '"l_img"' in rows and '"l_map"' not in rows
+    with pytest.raises(ValueError, match="class_embed"):
+        train(cfg, data, tmp_path / "img2", mcfg=MappingConfig.tiny(), quiet=True)
+    with pytest.raises(ValueError, match="objective"):
+        PerceptionTrainConfig.tiny(objective="depth")
