@@ -35,30 +35,39 @@ class Checkpointer:
                       force=True)
         self.mgr.wait_until_finished()
 
-    def restore(self, step: int, like, expect_meta: dict | None = None):
-        """(state, meta) at `step`; `like` is a pytree with the expected shapes and dtypes."""
-        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
-        try:
-            out = self.mgr.restore(step, args=ocp.args.Composite(
-                state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
-        except FileNotFoundError as e:
-            raise CheckpointError(f"{self.dir}/{step}: checkpoint is incomplete ({e})") from None
-        except Exception as e:  # orbax raises many kinds on corrupt data; name the file
-            raise CheckpointError(f"{self.dir}/{step}: cannot read checkpoint "
-                                  f"({type(e).__name__}: {e})") from None
-        meta = out["meta"]
+    def restore(self, step: int, like, expect_meta: dict | None = None,
+                defaults: dict | None = None):
+        """(state, meta) at `step`; `like` is a pytree with the expected shapes and dtypes.
+
+        `defaults` (nested like the meta) gives the value of a key the checkpoint's meta lacks:
+        a config field added after the checkpoint was written was at its default then."""
+        def read(**items):
+            try:
+                return self.mgr.restore(step, args=ocp.args.Composite(**items))
+            except FileNotFoundError as e:
+                raise CheckpointError(f"{self.dir}/{step}: checkpoint is incomplete ({e})") from None
+            except Exception as e:  # orbax raises many kinds on corrupt data; name the file
+                raise CheckpointError(f"{self.dir}/{step}: cannot read checkpoint "
+                                      f"({type(e).__name__}: {e})") from None
+
+        # the meta first: another config often means another state structure, and the
+        # differing keys say more than orbax's tree mismatch
+        meta = read(meta=ocp.args.JsonRestore())["meta"]
         if expect_meta is not None:
-            diff = _diff(_jsonable(expect_meta), meta)
+            diff = _diff(_jsonable(expect_meta), meta, _jsonable(defaults or {}))
             if diff:
                 raise CheckpointError(f"{self.dir}/{step} was written by another configuration; "
                                       f"differences: {'; '.join(diff)}")
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
+        out = read(state=ocp.args.StandardRestore(abstract))
         return out["state"], meta
 
-    def restore_latest(self, like, expect_meta: dict | None = None):
+    def restore_latest(self, like, expect_meta: dict | None = None,
+                       defaults: dict | None = None):
         step = self.latest_step()
         if step is None:
             raise CheckpointError(f"{self.dir}: no checkpoint to resume from")
-        state, meta = self.restore(step, like, expect_meta)
+        state, meta = self.restore(step, like, expect_meta, defaults)
         return state, meta, step
 
     def close(self) -> None:
@@ -69,12 +78,13 @@ def _jsonable(x):
     return json.loads(json.dumps(x, default=str))
 
 
-def _diff(want: dict, got: dict, prefix: str = "") -> list[str]:
+def _diff(want: dict, got: dict, defaults: dict, prefix: str = "") -> list[str]:
     out = []
     for k in sorted(set(want) | set(got)):
-        a, b = want.get(k, "<absent>"), got.get(k, "<absent>")
+        a, b = want.get(k, "<absent>"), got.get(k, defaults.get(k, "<absent>"))
         if isinstance(a, dict) and isinstance(b, dict):
-            out += _diff(a, b, f"{prefix}{k}.")
+            sub = defaults.get(k)
+            out += _diff(a, b, sub if isinstance(sub, dict) else {}, f"{prefix}{k}.")
         elif a != b:
             out.append(f"{prefix}{k}: run has {a!r}, checkpoint has {b!r}")
     return out

@@ -50,8 +50,11 @@ def place_batch(batch: dict, shard: NamedSharding) -> dict:
 def fit(*, name: str, state, step_fn: Callable, batch_fn: Callable[[int], dict], steps: int,
         batch: int, frames_per_batch: int, checkpoint_every: int, log_every: int,
         workdir: str | Path, meta: dict, resume: bool, stop_after: int | None = None,
-        quiet: bool = False, num_devices: int | None = None, curves=("loss",)):
-    """Run `state = step_fn(state, batch_fn(step))` from the resumed step to `steps`."""
+        quiet: bool = False, num_devices: int | None = None, curves=("loss",),
+        meta_defaults: dict | None = None):
+    """Run `state = step_fn(state, batch_fn(step))` from the resumed step to `steps`.
+
+    `meta_defaults` stands in for meta keys an older checkpoint lacks (`Checkpointer.restore`)."""
     shard, repl = data_sharding(num_devices)
     if batch % shard.mesh.size:
         raise ValueError(f"batch {batch} is not divisible by {shard.mesh.size} devices")
@@ -63,7 +66,7 @@ def fit(*, name: str, state, step_fn: Callable, batch_fn: Callable[[int], dict],
             ckpt.close()
             raise ValueError(f"{workdir} already holds checkpoints; pass --resume or use a new "
                              f"workdir")
-        state, _, _ = ckpt.restore_latest(state, meta)
+        state, _, _ = ckpt.restore_latest(state, meta, meta_defaults)
     state = jax.device_put(state, repl)
     start = int(state.step)
     end = steps if stop_after is None else min(steps, stop_after)

@@ -240,4 +240,5 @@ def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
                checkpoint_every=tcfg.checkpoint_every, log_every=tcfg.log_every,
                workdir=workdir, meta=run_meta(tcfg, mcfg, data), resume=resume,
                stop_after=stop_after, quiet=quiet, num_devices=num_devices,
-               curves=("loss",) if image else ("loss", "l_map", "l_img"))
+               curves=("loss",) if image else ("loss", "l_map", "l_img"),
+               meta_defaults=run_meta(PerceptionTrainConfig(), MappingConfig(), data))

@@ -166,3 +166,17 @@ def test_image_objective_trains_only_the_2d_path(data, tmp_path):
         train(cfg, data, tmp_path / "img2", mcfg=MappingConfig.tiny(), quiet=True)
     with pytest.raises(ValueError, match="objective"):
         PerceptionTrainConfig.tiny(objective="depth")
+
+
+def test_resume_accepts_a_config_field_added_since_at_its_default(data, tmp_path):
+    import json
+
+    train(CFG, data, tmp_path / "old", stop_after=2, quiet=True)
+    meta_file = tmp_path / "old" / "checkpoints" / "2" / "meta" / "metadata"
+    meta = json.loads(meta_file.read_text())
+    del meta["train"]["objective"]               # as written before the field existed
+    meta_file.write_text(json.dumps(meta))
+    assert int(train(CFG, data, tmp_path / "old", resume=True, quiet=True).step) == 4
+    with pytest.raises(CheckpointError, match="objective"):   # not its default: a mismatch
+        train(PerceptionTrainConfig.tiny(steps=6, checkpoint_every=2, objective="image"), data,
+              tmp_path / "old", resume=True, quiet=True)
