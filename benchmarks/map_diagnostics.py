@@ -22,7 +22,7 @@ import jax
 import numpy as np
 
 from escape_jax import categories as cat
-from escape_jax import geometry, mapping
+from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.eval.run_perception import load_perception
 from escape_jax.model.esm import cell_projection

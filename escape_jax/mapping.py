@@ -154,6 +154,11 @@ def _grounding(params: Params, memory: Memory, outputs: MappingOutputs, class_id
     logits = EpisodicSpatialMemory(cfg).apply(
         params, memory.features.reshape(g * g, -1), outputs.map_logits.reshape(g * g, -1),
         outputs.feat2d, class_ids, method=EpisodicSpatialMemory.ground)
+    return upsample_masks(logits, size)
+
+
+def upsample_masks(logits: jax.Array, size: int) -> jax.Array:
+    """Bilinear resize of mask logits f32[K, h, w] to f32[K, size, size]."""
     return jnp.moveaxis(upsample(jnp.moveaxis(logits, 0, -1), (size, size)), -1, 0)
 
 

@@ -42,6 +42,11 @@ def soft_pool_memory(mem, map_logits, class_ids):
     return jnp.einsum("nk,nc->kc", w, mem)
 
 
+def mask_logits(query, feat2d):
+    """Scaled dot products f32[K, h, w] of queries f32[K, D] with 2D features f32[h, w, D]."""
+    return jnp.einsum("kd,hwd->khw", query, feat2d) / jnp.sqrt(jnp.float32(query.shape[-1]))
+
+
 class Grounding(nn.Module):
     cfg: MappingConfig
 
@@ -67,4 +72,4 @@ class Grounding(nn.Module):
                 table = self.param("class_embed", nn.initializers.normal(1.0),
                                    (cfg.num_classes, d))
                 query = query + table[class_ids]
-        return jnp.einsum("kd,hwd->khw", query, feat2d) / jnp.sqrt(jnp.float32(d))
+        return mask_logits(query, feat2d)

@@ -33,7 +33,7 @@ from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
-from escape_jax.model.heads import upsample
+from escape_jax.model.grounding import mask_logits
 from escape_jax.train.checkpoint import CheckpointError, load_params, read_meta
 from escape_jax.train.config import PerceptionTrainConfig
 from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
@@ -79,11 +79,7 @@ def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep:
         if tcfg.dice_map:
             l_map = l_map + tcfg.dice_map * soft_dice(out.map_logits, map_label, (0, 1))
         masks = mapping.grounding(params, mem, out, classes, size=semantic.shape[0])
-        target = semantic[None] == classes[:, None, None]
-        l_img = weighted_bce(masks, target, tcfg.img_pos_weight)
-        if tcfg.dice_img:
-            l_img = l_img + tcfg.dice_img * soft_dice(masks, target, (1, 2))
-        return mem, (l_map, l_img)
+        return mem, (l_map, mask_loss(masks, semantic[None] == classes[:, None, None], tcfg))
 
     t = jnp.arange(ep["rgb"].shape[0])
     _, (l_map, l_img) = jax.lax.scan(
@@ -91,22 +87,27 @@ def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep:
     return l_map.mean(), l_img.mean()
 
 
+def mask_loss(masks, target, tcfg: PerceptionTrainConfig):
+    """L_img of one frame: BCE of mask logits f32[K, H, W] against bool targets (+ soft Dice
+    over the classes present)."""
+    loss = weighted_bce(masks, target, tcfg.img_pos_weight)
+    if tcfg.dice_img:
+        loss = loss + tcfg.dice_img * soft_dice(masks, target, (1, 2))
+    return loss
+
+
 def frame_loss(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, rgb, semantic):
     """The image objective of one frame: every class's mask from its class vector and the 2D
-    features (no memory), BCE (+ soft Dice over the present classes) against the true masks."""
+    features (no memory), scored like L_img against the true masks."""
     if not mcfg.class_embed:
         raise ValueError("objective='image' trains the class vectors: needs a mapping config "
                          "with class_embed=True")
     feat = EpisodicSpatialMemory(mcfg).apply(params, normalise_frame(rgb, mcfg.image_size),
                                              method=EpisodicSpatialMemory.pixels)
     table = params["params"]["grounder"]["class_embed"]
-    logits = jnp.einsum("kd,hwd->hwk", table, feat) / jnp.sqrt(jnp.float32(mcfg.mask_dim))
-    logits = upsample(logits, semantic.shape[:2])
-    target = semantic[..., None] == jnp.arange(mcfg.num_classes)
-    loss = weighted_bce(logits, target, tcfg.img_pos_weight)
-    if tcfg.dice_img:
-        loss = loss + tcfg.dice_img * soft_dice(logits, target, (0, 1))
-    return loss
+    masks = mapping.upsample_masks(mask_logits(table, feat), semantic.shape[0])
+    classes = jnp.arange(mcfg.num_classes)
+    return mask_loss(masks, semantic[None] == classes[:, None, None], tcfg)
 
 
 def image_trainable(params):
