@@ -1,4 +1,4 @@
-"""Why the learned map is weak: two diagnostics on a collected dataset.
+"""Why the learned map is weak: diagnostics of a perception checkpoint on a collected dataset.
 
 * `pillar_oracle_map_miou`: every class the TRUE semantic image shows at any of a cell's
   projected pillar anchors is marked in that cell, accumulated over the frames, and scored
@@ -9,8 +9,14 @@
   that the model's final map logit of a labelled cell exceeds that of an observed cell (some
   anchor in view at some frame) without the class; averaged over (trajectory, class). 0.5 is
   no ranking at all.
+* `frame_dependence`: how far the memory of the visible cells moves when the frames are
+  replaced by black ones (same poses), relative to how much those cells' features differ from
+  each other (mean distance to their mean); ~0 would mean the memory ignores the image.
+* `class_vector_image_miou`: image mIoU of the masks the per-class vectors alone give with the
+  2D features (the `objective=image` pretraining's own masks, no memory), scored like
+  `escape eval perception` scores the model's grounding.
 
-    python benchmarks/map_diagnostics.py --data runs/data/dev_unseen --trajectories 6 --json
+    python benchmarks/perception_diagnostics.py --data runs/data/dev_unseen --trajectories 6 --json
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.eval.run_perception import load_perception
-from escape_jax.model.esm import cell_projection
+from escape_jax.model.esm import EpisodicSpatialMemory, cell_projection, normalise_frame
+from escape_jax.model.grounding import mask_logits
 from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
 
 
@@ -41,6 +48,18 @@ def anchor_classes(mcfg, semantic: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return out.reshape(g, g, -1)
 
 
+def class_vector_masks(params, mcfg):
+    """Jitted frame -> bool[87, S, S]: the class-vector masks (sigmoid > 0.5) of one frame."""
+    model = EpisodicSpatialMemory(mcfg)
+
+    def run(rgb):
+        feat = model.apply(params, normalise_frame(rgb, mcfg.image_size),
+                           method=EpisodicSpatialMemory.pixels)
+        table = params["params"]["grounder"]["class_embed"]
+        return mapping.upsample_masks(mask_logits(table, feat), rgb.shape[0]) > 0
+    return jax.jit(run)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", required=True, help="dataset folder (escape alfred collect)")
@@ -54,8 +73,11 @@ def main() -> None:
     sim = SimConfig.default(resolution=mcfg.image_size)
     render, labeller = batched_renderer(sim), window_labeller(sim, mcfg.grid_size, mcfg.cell)
     scan = jax.jit(mapping.scan_episode)
-    inter, union = np.zeros(cat.NUM_CLASSES), np.zeros(cat.NUM_CLASSES)
+    masks = class_vector_masks(params, mcfg) if mcfg.class_embed else None
+    k = cat.NUM_CLASSES
+    inter, union, img_inter, img_union = (np.zeros(k) for _ in range(4))
     aucs: dict[str, list[float]] = {}
+    moved, spread = [], []
     for i in range(min(a.trajectories, len(ds))):
         rec = ds[i]
         t = min(a.frames, rec.length + 1)
@@ -66,8 +88,20 @@ def main() -> None:
             oracle |= anchor_classes(mcfg, sem, pose)
         inter += (oracle & label).sum((0, 1))
         union += (oracle | label).sum((0, 1))
-        _, out = scan(params, mapping.init_memory(params, mcfg), w["rgb"][0], w["pose"][0])
+        start = mapping.init_memory(params, mcfg)
+        mem, out = scan(params, start, w["rgb"][0], w["pose"][0])
         logits, seen = np.asarray(out.map_logits[-1]), np.asarray(out.visible).any(0)
+        black, _ = scan(params, start, np.zeros_like(w["rgb"][0]), w["pose"][0])
+        vis = np.asarray(out.visible[-1])
+        real, dark = np.asarray(mem.features)[vis], np.asarray(black.features)[vis]
+        moved.append(np.linalg.norm(real - dark, axis=-1).mean())
+        spread.append(np.linalg.norm(real - real.mean(0), axis=-1).mean())
+        if masks is not None:
+            for rgb, sem in zip(w["rgb"][0], w["semantic"][0]):
+                m, truth = np.asarray(masks(rgb)), sem[None] == np.arange(k)[:, None, None]
+                present = truth.any((1, 2))
+                img_inter += (m & truth).sum((1, 2)) * present
+                img_union += (m | truth).sum((1, 2)) * present
         for c in np.nonzero(label.any((0, 1)))[0]:
             pos, neg = logits[..., c][label[..., c]], logits[..., c][seen & ~label[..., c]]
             if len(neg):
@@ -78,11 +112,17 @@ def main() -> None:
              "unit": "mIoU", "floor": float(iou.get(cat.CLASSES[cat.FLOOR_CLASS], 0.0)),
              "best": {k: round(float(v), 3) for k, v in sorted(iou.items(), key=lambda kv: -kv[1])[:5]}},
             {"name": "map_logit_auc", "value": float(np.mean([x for v in aucs.values() for x in v])),
-             "unit": "AUC", "floor": float(np.mean(aucs.get(cat.CLASSES[cat.FLOOR_CLASS], [np.nan]))),
-             "perception": a.perception or "shipped"}]
+             "unit": "AUC", "floor": float(np.mean(aucs.get(cat.CLASSES[cat.FLOOR_CLASS], [np.nan])))},
+            {"name": "frame_dependence", "value": float(np.mean(moved) / np.mean(spread)),
+             "unit": "ratio", "moved": float(np.mean(moved)), "spread": float(np.mean(spread))}]
+    if masks is not None:
+        ok = img_union > 0
+        rows.append({"name": "class_vector_image_miou", "unit": "mIoU",
+                     "value": float(np.mean(img_inter[ok] / img_union[ok]))})
     for r in rows:
-        r.update(data=a.data, trajectories=min(a.trajectories, len(ds)), frames=a.frames)
-        print(json.dumps(r) if a.json else f"{r['name']}: {r['value']:.3f} (Floor {r['floor']:.3f})")
+        r.update(perception=a.perception or "shipped", data=a.data,
+                 trajectories=min(a.trajectories, len(ds)), frames=a.frames)
+        print(json.dumps(r) if a.json else f"{r['name']}: {r['value']:.3f}")
 
 
 if __name__ == "__main__":
