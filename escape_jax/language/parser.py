@@ -83,17 +83,19 @@ class Block(nn.Module):
 
 
 class Parser(nn.Module):
-    """ids (B, L) int32 -> {field: logits (B, n_field)}."""
+    """ids (B, L) int32 -> {field: logits (B, n_field)}; with `mlm=True` the encoder alone and
+    a vocabulary classifier per token instead (masked-word pretraining, pretrain.py), whose
+    encoder parameters carry the same names as the parser's."""
 
     cfg: ParserConfig
 
     @nn.compact
-    def __call__(self, ids, train: bool = False):
+    def __call__(self, ids, train: bool = False, mlm: bool = False):
         c = self.cfg
-        if not c.field_sizes:
+        if not c.field_sizes and not mlm:
             raise ValueError("ParserConfig.field_sizes is empty: build it from a LabelSpace")
         valid = ids != PAD_ID
-        if train and c.word_dropout > 0:
+        if train and c.word_dropout > 0 and not mlm:
             drop = jax.random.bernoulli(self.make_rng("dropout"), c.word_dropout, ids.shape)
             ids = jnp.where(drop & (ids > STEP_ID), 1, ids)  # 1 = <unk>; specials are kept
         seg = jnp.cumsum(ids == STEP_ID, axis=1)
@@ -107,6 +109,8 @@ class Parser(nn.Module):
         for _ in range(c.num_layers):
             x = Block(c)(x, attn_mask, train)
         x = nn.LayerNorm()(x)
+        if mlm:
+            return nn.Dense(c.vocab_size, name="mlm_out")(x)
         n_fields = len(c.field_sizes)
         queries = self.param("queries", nn.initializers.normal(0.02), (n_fields, c.d_model))
         q = jnp.broadcast_to(queries[None], (ids.shape[0], n_fields, c.d_model))

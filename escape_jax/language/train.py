@@ -23,6 +23,7 @@ from escape_jax.alfred.data import episodes, load_trajectories
 from escape_jax.language.bundle import ParserBundle
 from escape_jax.language.labels import FIELDS, build_label_space, field_values
 from escape_jax.language.parser import Parser, ParserConfig
+from escape_jax.language.pretrain import pretrain, sentence_examples, with_encoder
 from escape_jax.language.tokenizer import build_tokenizer
 
 MODES = ("goal", "goal+steps")
@@ -41,6 +42,8 @@ class TrainConfig:
     limit: int | None = None  # at most this many train trajectories (tests)
     modes: tuple[str, ...] = MODES
     stop_after: int | None = None  # stop after this many epochs of the `epochs`-long schedule
+    pretrain_epochs: int = 0       # masked-word pretraining of the encoder first (pretrain.py)
+    mask_rate: float = 0.15
 
     @classmethod
     def tiny(cls, **kw) -> "TrainConfig":
@@ -56,6 +59,8 @@ class TrainConfig:
             raise ValueError(f"modes must be a non-empty subset of {MODES}, got {self.modes}")
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError("epochs and batch_size must be >= 1")
+        if self.pretrain_epochs < 0 or not 0.0 < self.mask_rate < 1.0:
+            raise ValueError("pretrain_epochs must be >= 0 and mask_rate in (0, 1)")
 
 
 def make_examples(eps, tokenizer, space, max_len: int, modes=MODES):
@@ -93,6 +98,18 @@ def _batches(xs, ys, batch_size: int, rng: np.random.Generator):
         yield ids, y, w
 
 
+def make_tx(cfg: TrainConfig, total_steps: int) -> optax.GradientTransformation:
+    """AdamW (no decay on biases, norms and embeddings), linear warm-up, cosine to 2% of the
+    peak, global-norm clipping at 1."""
+    schedule = optax.warmup_cosine_decay_schedule(
+        0.0, cfg.learning_rate, min(cfg.warmup_steps, max(total_steps // 2, 1)),
+        max(total_steps, 2), cfg.learning_rate * 0.02)
+    no_decay = lambda p: jax.tree_util.tree_map_with_path(
+        lambda path, x: x.ndim > 1 and "Embed" not in jax.tree_util.keystr(path), p)
+    return optax.chain(optax.clip_by_global_norm(1.0),
+                       optax.adamw(schedule, weight_decay=cfg.weight_decay, mask=no_decay))
+
+
 def _loss_fn(model, smoothing, sizes):
     def loss(params, ids, y, w, key):
         logits = model.apply({"params": params}, ids, train=True, rngs={"dropout": key})
@@ -114,7 +131,9 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     """Train a parser on `load_trajectories('train', data)`; save it to out_dir if given.
 
     With `init`, training continues from that parser's params (its tokenizer, labels and
-    config are kept; model_cfg is ignored) with a fresh optimiser and schedule."""
+    config are kept; model_cfg is ignored) with a fresh optimiser and schedule. With
+    `cfg.pretrain_epochs`, the encoder is first pretrained on the split's sentences
+    (pretrain.py) with the same batch size, learning rate and weight decay."""
     cfg = cfg or TrainConfig.default()
     model_cfg = model_cfg or ParserConfig.default()
     t0 = time.time()
@@ -137,16 +156,18 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     params = jax.jit(model.init)(init_key, jnp.zeros((1, 32), jnp.int32))["params"]
     if init is not None:
         params = jax.tree_util.tree_map(jnp.asarray, init.params)
+    pretrain_history = []
+    if cfg.pretrain_epochs:
+        if init is not None:
+            raise ValueError("pretrain_epochs applies to a fresh parser, not to one given as init")
+        enc, pretrain_history = pretrain(
+            sentence_examples(texts, tokenizer, model_cfg.max_len), model_cfg,
+            cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n), cfg.mask_rate,
+            cfg.seed, _batches, log)
+        params = with_encoder(params, enc)
     steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
                           np.unique([len(x) for x in xs], return_counts=True)[1])
-    total_steps = steps_per_epoch * cfg.epochs
-    schedule = optax.warmup_cosine_decay_schedule(
-        0.0, cfg.learning_rate, min(cfg.warmup_steps, max(total_steps // 2, 1)),
-        max(total_steps, 2), cfg.learning_rate * 0.02)
-    no_decay = lambda p: jax.tree_util.tree_map_with_path(
-        lambda path, x: x.ndim > 1 and "Embed" not in jax.tree_util.keystr(path), p)
-    tx = optax.chain(optax.clip_by_global_norm(1.0),
-                     optax.adamw(schedule, weight_decay=cfg.weight_decay, mask=no_decay))
+    tx = make_tx(cfg, steps_per_epoch * cfg.epochs)
     opt_state = jax.jit(tx.init)(params)
     loss = _loss_fn(model, cfg.label_smoothing, model_cfg.field_sizes)
 
@@ -176,6 +197,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
                 f"{rec['seconds']:.0f}s")
     info = {"train_config": {k: v for k, v in dataclasses.asdict(cfg).items()},
             "episodes": len(eps), "examples": len(xs), "history": history,
+            "pretrain_history": pretrain_history,
             "train_seconds": time.time() - t0}
     bundle = ParserBundle(tokenizer, space, model_cfg, params, info)
     if out_dir is not None:

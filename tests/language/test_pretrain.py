@@ -1,0 +1,59 @@
+"""Masked-word pretraining: the masking rule, its effect on the encoder, and its errors."""
+
+import jax
+import numpy as np
+import pytest
+
+from escape_jax.language.parser import ParserConfig
+from escape_jax.language.pretrain import mask_tokens, with_encoder
+from escape_jax.language.tokenizer import STEP_ID
+from escape_jax.language.train import TrainConfig, train
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fast_compile():
+    old = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", True)
+    yield
+    jax.config.update("jax_disable_most_optimizations", old)
+
+
+def test_mask_tokens_hides_only_words_at_the_rate():
+    rng = np.random.default_rng(0)
+    ids = rng.integers(STEP_ID + 1, 500, (64, 32))
+    ids[:, 0], ids[:, -8:] = 2, 0                       # <goal> first, padding last
+    inputs, targets, w = mask_tokens(ids, 0.15, 500, np.random.default_rng(1))
+    assert np.array_equal(targets, ids)
+    assert not w[:, 0].any() and not w[:, -8:].any()    # specials and padding never targets
+    assert abs(w[:, 1:-8].mean() - 0.15) < 0.02
+    changed = inputs != ids
+    assert not (changed & (w == 0)).any()                # only chosen tokens change
+    assert 0.75 < (inputs[w > 0] == 1).mean() < 0.85     # ~80% of them become <unk>
+    again = mask_tokens(ids, 0.15, 500, np.random.default_rng(1))
+    assert all(np.array_equal(a, b) for a, b in zip((inputs, targets, w), again))
+
+
+def test_pretraining_lowers_its_loss_and_starts_the_parser_from_it():
+    cfg = TrainConfig.tiny(limit=12, modes=("goal",), pretrain_epochs=3, learning_rate=5e-3)
+    a = train(cfg, ParserConfig.tiny(), log=None)
+    hist = [h["mlm_loss"] for h in a.info["pretrain_history"]]
+    assert len(hist) == 3 and hist[-1] < hist[0]
+    plain = train(TrainConfig.tiny(limit=12, modes=("goal",)), ParserConfig.tiny(), log=None)
+    assert not np.allclose(a.params["Embed_0"]["embedding"], plain.params["Embed_0"]["embedding"])
+    assert "mlm_out" not in a.params and set(a.params) == set(plain.params)
+    b = train(cfg, ParserConfig.tiny(), log=None)       # deterministic, pretraining included
+    assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
+                                                    jax.tree_util.tree_leaves(b.params)))
+
+
+def test_with_encoder_refuses_mismatched_trees():
+    params = {"Embed_0": {"embedding": np.zeros((5, 4))}, "queries": np.zeros((2, 4))}
+    enc = {"Embed_0": {"embedding": np.ones((5, 4))}, "mlm_out": {"kernel": np.zeros((4, 5))}}
+    out = with_encoder(params, enc)
+    assert out["Embed_0"]["embedding"].sum() == 20 and "mlm_out" not in out
+    with pytest.raises(ValueError, match="lacks"):
+        with_encoder(params, {"Block_9": {}})
+    with pytest.raises(ValueError, match="shapes"):
+        with_encoder(params, {"Embed_0": {"embedding": np.ones((6, 4))}})
+    with pytest.raises(ValueError, match="pretrain_epochs"):
+        TrainConfig(pretrain_epochs=-1)
