@@ -15,6 +15,16 @@
 * `class_vector_image_miou`: image mIoU of the masks the per-class vectors alone give with the
   2D features (the `objective=image` pretraining's own masks, no memory), scored like
   `escape eval perception` scores the model's grounding.
+* Linear probes (`--probe-data`, default runs/data/train): a ridge regression from features of
+  the labelled cells of `--probe-trajectories` trajectories of that set to their multi-hot
+  map label, scored on the evaluated cells as a mean AUC over the classes with >= 5 cells in
+  both. `memory_probe_auc`: the final memory features of every cell seen in the window;
+  `memory_probe_auc_visible_now`: only the cells visible in the last frame (what OME just
+  wrote); `anchor_feature_probe_auc`: instead of the memory, the 2D features sampled at each
+  cell's 4 projected anchors in the last frame it was visible (what OME could read); each
+  row also gives `map_head_auc`, the model's own map logits on the same cells. A memory probe
+  well below the anchor probe says the memory loses what the frame shows; far below its
+  visible-now figure, that it does not keep what it saw.
 
     python benchmarks/perception_diagnostics.py --data runs/data/dev_unseen --trajectories 6 --json
 """
@@ -60,12 +70,77 @@ def class_vector_masks(params, mcfg):
     return jax.jit(run)
 
 
+def anchor_features(params, mcfg):
+    """Jitted (rgb[T], pose[T]) -> (f32[T, N, D * mask_dim] 2D features at each cell's
+    anchors, zero where an anchor is out of view; bool[T, N] any anchor in view)."""
+    model = EpisodicSpatialMemory(mcfg)
+
+    def one(rgb, pose):
+        feat = model.apply(params, normalise_frame(rgb, mcfg.image_size),
+                           method=EpisodicSpatialMemory.pixels)
+        uv, ok = cell_projection(mcfg, pose, np.zeros(2, np.float32))
+        h, w = feat.shape[:2]
+        ix = jax.numpy.clip((uv[..., 0] * w).astype(int), 0, w - 1)
+        iy = jax.numpy.clip((uv[..., 1] * h).astype(int), 0, h - 1)
+        f = feat[iy, ix] * ok[..., None]
+        return f.reshape(f.shape[0], -1), ok.any(-1)
+    return jax.jit(jax.vmap(one))
+
+
+def probe_rows(params, mcfg, ds, n, frames, render, labeller, scan, feats):
+    """Per labelled cell seen in the window: memory features, anchor features, label, map
+    logits and whether the cell is visible in the last frame (numpy arrays)."""
+    out = {k: [] for k in ("memory", "anchor", "label", "logits", "now")}
+    for i in range(min(n, len(ds))):
+        rec = ds[i]
+        t = min(frames, rec.length + 1)
+        w = ds.window_arrays([(rec, 0)], t, mcfg.grid_size, render, labeller)
+        mem, res = scan(params, mapping.init_memory(params, mcfg), w["rgb"][0], w["pose"][0])
+        label = w["map_label"][0, -1].reshape(-1, cat.NUM_CLASSES)
+        anchor, hit = (np.asarray(x) for x in feats(w["rgb"][0], w["pose"][0]))
+        seen = hit.any(0)
+        last = t - 1 - np.argmax(hit[::-1], 0)                  # last frame each cell was hit
+        keep = np.nonzero(seen & label.any(-1))[0]
+        out["memory"].append(np.asarray(mem.features).reshape(len(label), -1)[keep])
+        out["anchor"].append(anchor[last[keep], keep])
+        out["label"].append(label[keep])
+        out["logits"].append(np.asarray(res.map_logits[-1]).reshape(len(label), -1)[keep])
+        out["now"].append(hit[-1][keep])
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def auc(score: np.ndarray, y: np.ndarray) -> float:
+    """Probability that a positive scores above a negative (ties count half)."""
+    ranks = np.argsort(np.argsort(np.r_[score[y], score[~y]], kind="stable")) + 1.0
+    npos, nneg = int(y.sum()), int((~y).sum())
+    return float((ranks[:npos].sum() - npos * (npos + 1) / 2) / (npos * nneg))
+
+
+def probe_auc(train: dict, test: dict, key: str, rows: np.ndarray, ridge: float = 30.0) -> dict:
+    """Mean test AUC of a ridge probe fit on train[key] (standardised), and of the model's
+    own map logits, over the classes with >= 5 positives in both sets (test rows `rows`)."""
+    x, y = train[key], train["label"].astype(np.float64)
+    mu, sd = x.mean(0), x.std(0) + 1e-6
+    a = np.c_[(x - mu) / sd, np.ones(len(x))]
+    wts = np.linalg.solve(a.T @ a + ridge * np.eye(a.shape[1]), a.T @ y)
+    score = np.c_[(test[key][rows] - mu) / sd, np.ones(int(rows.sum()))] @ wts
+    yt, lg = test["label"][rows], test["logits"][rows]
+    classes = [c for c in range(cat.NUM_CLASSES) if 5 <= yt[:, c].sum() < len(yt)
+               and train["label"][:, c].sum() >= 5]
+    return {"value": float(np.mean([auc(score[:, c], yt[:, c]) for c in classes])),
+            "map_head_auc": float(np.mean([auc(lg[:, c], yt[:, c]) for c in classes])),
+            "classes": len(classes), "cells": int(rows.sum())}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", required=True, help="dataset folder (escape alfred collect)")
     ap.add_argument("--perception", default=None, help="params folder (default: shipped)")
     ap.add_argument("--trajectories", type=int, default=6)
     ap.add_argument("--frames", type=int, default=32)
+    ap.add_argument("--probe-data", default="runs/data/train",
+                    help="dataset folder the linear probes are fit on ('' skips them)")
+    ap.add_argument("--probe-trajectories", type=int, default=12)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     params, mcfg, _ = load_perception(a.perception)
@@ -119,6 +194,19 @@ def main() -> None:
         ok = img_union > 0
         rows.append({"name": "class_vector_image_miou", "unit": "mIoU",
                      "value": float(np.mean(img_inter[ok] / img_union[ok]))})
+    if a.probe_data:
+        feats = anchor_features(params, mcfg)
+        fit = probe_rows(params, mcfg, TrajectoryDataset(a.probe_data), a.probe_trajectories,
+                         a.frames, render, labeller, scan, feats)
+        test = probe_rows(params, mcfg, ds, a.trajectories, a.frames, render, labeller, scan,
+                          feats)
+        every = np.ones(len(test["label"]), bool)
+        for name, key, sel in (("memory_probe_auc", "memory", every),
+                               ("memory_probe_auc_visible_now", "memory", test["now"]),
+                               ("anchor_feature_probe_auc", "anchor", every)):
+            rows.append({"name": name, "unit": "AUC", "probe_data": a.probe_data,
+                         "probe_trajectories": a.probe_trajectories,
+                         **probe_auc(fit, test, key, sel)})
     for r in rows:
         r.update(perception=a.perception or "shipped", data=a.data,
                  trajectories=min(a.trajectories, len(ds)), frames=a.frames)

@@ -43,6 +43,13 @@ class MappingConfig:
     mru_points: int = 4            # sampling points per memory slot (BEVFormer TSA: 4)
     ome_capacity: float = 1.0      # fraction of cells OME attends for (the nearest visible
                                    # ones); 1.0 = all cells, exact BEVFormer semantics
+    ome_ring: float = 1.0          # scale of OME's sampling offsets (learned + initial ring,
+                                   # radii 1..8 feature cells): the ring was sized for
+                                   # BEVFormer's ~100-cell-wide maps; < 1 keeps the samples
+                                   # near their anchors on 16x16..4x4 maps (not in the paper)
+    ome_anchor_prior: float = 0.0  # added to OME's attention logits of head h's points on
+                                   # anchor h mod n_ref, so that heads start on distinct
+                                   # pillar heights instead of averaging them (not in the paper)
     dense_sampling: bool = False   # OME samples through dense interpolation matrices instead
                                    # of gathers: same numbers, a slower forward but a cheap
                                    # backward on CPU (the trainer's choice, see train.config)
@@ -72,6 +79,9 @@ class MappingConfig:
                              f"{self.embed_dim}")
         if self.image_size < 32:
             raise ValueError(f"image_size must be >= 32 (stride-32 level), got {self.image_size}")
+        if self.ome_ring < 0.0 or self.ome_anchor_prior < 0.0:
+            raise ValueError(f"ome_ring and ome_anchor_prior must be >= 0, got "
+                             f"{self.ome_ring}, {self.ome_anchor_prior}")
         if not 0.0 < self.ome_capacity <= 1.0:
             raise ValueError(f"ome_capacity must be in (0, 1], got {self.ome_capacity}")
         for name in ("grid_size", "n_ref", "num_layers", "ome_points", "mru_points", "width"):

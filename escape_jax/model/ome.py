@@ -10,6 +10,8 @@ shapes static. With `cfg.ome_capacity < 1` the attention runs only for a fixed n
 cells chosen per frame (`select_cells`: the visible ones, nearest first) and is scattered
 back; every other cell gets the bias, exactly as if it were out of view. This is BEVFormer's
 visible-query rebatching with a static capacity instead of a data-dependent length.
+`ome_ring` and `ome_anchor_prior` (off by default) rescale the sampling offsets and bias each
+head towards one anchor height; they change no parameter, so a trained model can take them.
 """
 
 from __future__ import annotations
@@ -36,6 +38,12 @@ def select_cells(hit, dist, slots: int):
     return jax.lax.top_k(score, slots)[1]
 
 
+def anchor_prior(num_heads: int, n_ref: int, strength: float) -> jax.Array:
+    """f32[M, D]: `strength` where anchor == head mod D, else 0 (added to attention logits)."""
+    own = jnp.arange(n_ref)[None, :] == (jnp.arange(num_heads) % n_ref)[:, None]
+    return strength * own.astype(jnp.float32)
+
+
 class OME(nn.Module):
     cfg: MappingConfig
 
@@ -59,9 +67,11 @@ class OME(nn.Module):
                        bias_init=grid_offset_init(m, nl, p), name="sampling_offsets")(query)
         off = off.reshape(n, m, nl, pz, d, 2)
         norm = jnp.array([[w, h] for h, w in shapes], jnp.float32)      # L, 2 as (W, H)
+        off = off * cfg.ome_ring
         loc = ref_uv[:, None, None, None, :, :] + off / norm[None, None, :, None, None, :]
         loc = loc.reshape(n, m, nl, p, 2)
         attn = nn.Dense(m * nl * p, kernel_init=nn.initializers.zeros, name="attention_weights")(query)
+        attn = attn.reshape(n, m, nl, pz, d) + anchor_prior(m, d, cfg.ome_anchor_prior)[None, :, None, None]
         attn = jax.nn.softmax(attn.reshape(n, m, nl * p), -1).reshape(n, m, nl, p)
         sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
         out = sample(value[None], shapes, loc[None], attn[None])[0]

@@ -194,7 +194,8 @@ def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainSta
     return TrainState(step=jnp.int32(0), params=params, opt_state=tx.init(params))
 
 
-FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout")   # same params otherwise
+FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
+             "ome_anchor_prior")                                 # same params otherwise
 
 
 def _start_from(folder: str, mcfg: MappingConfig, fresh):
