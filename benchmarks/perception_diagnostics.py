@@ -111,7 +111,11 @@ def probe_rows(params, mcfg, ds, n, frames, render, labeller, scan, feats):
 
 def auc(score: np.ndarray, y: np.ndarray) -> float:
     """Probability that a positive scores above a negative (ties count half)."""
-    ranks = np.argsort(np.argsort(np.r_[score[y], score[~y]], kind="stable")) + 1.0
+    s = np.r_[score[y], score[~y]]
+    ranks = np.empty(len(s))
+    ranks[np.argsort(s, kind="stable")] = np.arange(1, len(s) + 1)
+    _, tie, count = np.unique(s, return_inverse=True, return_counts=True)
+    ranks = (np.bincount(tie, ranks) / count)[tie]          # tied scores share their mean rank
     npos, nneg = int(y.sum()), int((~y).sum())
     return float((ranks[:npos].sum() - npos * (npos + 1) / 2) / (npos * nneg))
 
