@@ -10,12 +10,7 @@ from escape_jax.language.tokenizer import STEP_ID
 from escape_jax.language.train import TrainConfig, train
 
 
-@pytest.fixture(scope="module", autouse=True)
-def fast_compile():
-    old = jax.config.read("jax_disable_most_optimizations")
-    jax.config.update("jax_disable_most_optimizations", True)
-    yield
-    jax.config.update("jax_disable_most_optimizations", old)
+pytestmark = pytest.mark.usefixtures("fast_compile")
 
 
 def test_mask_tokens_hides_only_words_at_the_rate():

@@ -16,13 +16,7 @@ def leaves(b):
     return [np.asarray(x) for x in jax.tree_util.tree_leaves(b.params)]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def fast_compile():
-    """Training steps compile 2-3x faster without XLA's optimisations (flax's test trick)."""
-    old = jax.config.read("jax_disable_most_optimizations")
-    jax.config.update("jax_disable_most_optimizations", True)
-    yield
-    jax.config.update("jax_disable_most_optimizations", old)
+pytestmark = pytest.mark.usefixtures("fast_compile")
 
 
 @pytest.fixture(scope="module")
