@@ -4,7 +4,9 @@ Every (trajectory, annotation) episode gives two examples, the goal alone and th
 step-by-step instructions, so one model serves both input modes. Examples are bucketed by
 padded length (multiples of 32) so that goal-only batches stay short; a batch is padded with
 zero-weight rows to a fixed size, so there is one compiled step per length bucket. The same
-seed gives the same batches, the same dropout and the same params.
+seed gives the same batches, the same dropout and the same params. `pretrain_epochs` first
+pretrains the encoder on the split's own sentences (pretrain.py; measured, not in the shipped
+recipe: docs/language.md).
 """
 
 from __future__ import annotations
