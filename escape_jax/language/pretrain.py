@@ -96,12 +96,12 @@ def with_encoder(params, pretrained):
     """`params` (a parser's) with every subtree that `pretrained` also holds replaced by the
     pretrained one (the MLM head is dropped; the field queries and heads stay fresh)."""
     out = dict(params)
+    shapes = lambda t: jax.tree_util.tree_map(np.shape, t)
     for name, sub in pretrained.items():
         if name == MLM_HEAD:
             continue
         if name not in out:
             raise ValueError(f"pretrained encoder has {name!r}, which the parser lacks")
-        shapes = lambda t: jax.tree_util.tree_map(np.shape, t)
         if shapes(out[name]) != shapes(sub):
             raise ValueError(f"pretrained {name!r} does not match the parser's shapes")
         out[name] = sub
