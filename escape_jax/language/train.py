@@ -129,28 +129,23 @@ def _loss_fn(model, smoothing, sizes):
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
           data: str | Path | None = None, out_dir: str | Path | None = None,
           log: Callable[[str], None] | None = print,
-          init: ParserBundle | None = None) -> ParserBundle:
+          init: ParserBundle | None = None, encoder=None) -> ParserBundle:
     """Train a parser on `load_trajectories('train', data)`; save it to out_dir if given.
 
     With `init`, training continues from that parser's params (its tokenizer, labels and
     config are kept; model_cfg is ignored) with a fresh optimiser and schedule. With
     `cfg.pretrain_epochs`, the encoder is first pretrained on the split's sentences
-    (pretrain.py) with the same batch size, learning rate and weight decay."""
+    (pretrain.py) with the same batch size, learning rate and weight decay; `encoder` (params
+    returned by `pretrain_encoder` for the same data and model config) starts from an encoder
+    pretrained once for several fine-tuning runs instead."""
     cfg = cfg or TrainConfig.default()
     model_cfg = model_cfg or ParserConfig.default()
     t0 = time.time()
-    trajs = load_trajectories("train", data, cfg.limit)
-    eps = episodes(trajs)
-    if not eps:
-        raise ValueError("no training episodes (trajectories without turk_annotations?)")
-    texts = [e.goal for e in eps] + [s for e in eps for s in e.steps]
+    eps, texts, tokenizer, space, fresh_cfg = _corpus(cfg, model_cfg, data)
     if init is not None:
         tokenizer, space, model_cfg = init.tokenizer, init.space, init.config
     else:
-        tokenizer = build_tokenizer(texts, cfg.min_count)
-        space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
-        model_cfg = dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
-                                        field_sizes=tuple(space.sizes().items()))
+        model_cfg = fresh_cfg
     xs, ys = make_examples(eps, tokenizer, space, model_cfg.max_len, cfg.modes)
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(cfg.seed)
@@ -158,15 +153,15 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     params = jax.jit(model.init)(init_key, jnp.zeros((1, 32), jnp.int32))["params"]
     if init is not None:
         params = jax.tree_util.tree_map(jnp.asarray, init.params)
-    pretrain_history = []
+    pretrain_history, shared_encoder = [], encoder is not None
+    if cfg.pretrain_epochs and encoder is not None:
+        raise ValueError("give either pretrain_epochs or a pretrained encoder, not both")
+    if (cfg.pretrain_epochs or encoder is not None) and init is not None:
+        raise ValueError("pretraining applies to a fresh parser, not to one given as init")
     if cfg.pretrain_epochs:
-        if init is not None:
-            raise ValueError("pretrain_epochs applies to a fresh parser, not to one given as init")
-        enc, pretrain_history = pretrain(
-            sentence_examples(texts, tokenizer, model_cfg.max_len), model_cfg,
-            cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n), cfg.mask_rate,
-            cfg.seed, _batches, log)
-        params = with_encoder(params, enc)
+        encoder, pretrain_history = _pretrain(cfg, model_cfg, texts, tokenizer, log)
+    if encoder is not None:
+        params = with_encoder(params, encoder)
     steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
                           np.unique([len(x) for x in xs], return_counts=True)[1])
     tx = make_tx(cfg, steps_per_epoch * cfg.epochs)
@@ -199,12 +194,42 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
                 f"{rec['seconds']:.0f}s")
     info = {"train_config": {k: v for k, v in dataclasses.asdict(cfg).items()},
             "episodes": len(eps), "examples": len(xs), "history": history,
-            "pretrain_history": pretrain_history,
+            "pretrain_history": pretrain_history, "shared_encoder": shared_encoder,
             "train_seconds": time.time() - t0}
     bundle = ParserBundle(tokenizer, space, model_cfg, params, info)
     if out_dir is not None:
         bundle.save(out_dir, info)
     return bundle
+
+
+def _corpus(cfg: TrainConfig, model_cfg: ParserConfig, data):
+    """(episodes, texts, tokenizer, label space, model config sized to them) of the train
+    split: a pure function of the data, so separate runs agree on the vocabulary."""
+    eps = episodes(load_trajectories("train", data, cfg.limit))
+    if not eps:
+        raise ValueError("no training episodes (trajectories without turk_annotations?)")
+    texts = [e.goal for e in eps] + [s for e in eps for s in e.steps]
+    tokenizer = build_tokenizer(texts, cfg.min_count)
+    space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
+    model_cfg = dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
+                                    field_sizes=tuple(space.sizes().items()))
+    return eps, texts, tokenizer, space, model_cfg
+
+
+def _pretrain(cfg: TrainConfig, model_cfg: ParserConfig, texts, tokenizer, log):
+    return pretrain(sentence_examples(texts, tokenizer, model_cfg.max_len), model_cfg,
+                    cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n),
+                    cfg.mask_rate, cfg.seed, _batches, log)
+
+
+def pretrain_encoder(cfg: TrainConfig, model_cfg: ParserConfig, data: str | Path | None = None,
+                     log: Callable[[str], None] | None = print):
+    """(encoder params, history) of `cfg.pretrain_epochs` of masked-word pretraining on the
+    train split, for `train(..., encoder=...)`: one pretraining shared by several seeds."""
+    if not cfg.pretrain_epochs:
+        raise ValueError("pretrain_encoder needs cfg.pretrain_epochs >= 1")
+    _, texts, tokenizer, _, model_cfg = _corpus(cfg, model_cfg, data)
+    return _pretrain(cfg, model_cfg, texts, tokenizer, log)
 
 
 def param_count(params) -> int:

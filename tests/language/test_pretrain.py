@@ -7,7 +7,7 @@ import pytest
 from escape_jax.language.parser import ParserConfig
 from escape_jax.language.pretrain import mask_tokens, with_encoder
 from escape_jax.language.tokenizer import STEP_ID
-from escape_jax.language.train import TrainConfig, train
+from escape_jax.language.train import TrainConfig, pretrain_encoder, train
 
 
 pytestmark = pytest.mark.usefixtures("fast_compile")
@@ -39,6 +39,17 @@ def test_pretraining_lowers_its_loss_and_starts_the_parser_from_it():
     b = train(cfg, ParserConfig.tiny(), log=None)       # deterministic, pretraining included
     assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
                                                     jax.tree_util.tree_leaves(b.params)))
+    # one pretraining shared by several fine-tuning runs gives exactly the same parser
+    enc, _ = pretrain_encoder(cfg, ParserConfig.tiny(), log=None)
+    plain_cfg = TrainConfig.tiny(limit=12, modes=("goal",), learning_rate=5e-3)
+    c = train(plain_cfg, ParserConfig.tiny(), log=None, encoder=enc)
+    assert c.info["shared_encoder"] and not a.info["shared_encoder"]
+    assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
+                                                    jax.tree_util.tree_leaves(c.params)))
+    with pytest.raises(ValueError, match="not both"):
+        train(cfg, ParserConfig.tiny(), log=None, encoder=enc)
+    with pytest.raises(ValueError, match="pretrain_epochs >= 1"):
+        pretrain_encoder(plain_cfg, ParserConfig.tiny(), log=None)
 
 
 def test_with_encoder_refuses_mismatched_trees():
