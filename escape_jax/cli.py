@@ -123,7 +123,7 @@ def cmd_alfred_collect(a) -> int:
     from escape_jax.train.collect import main as collect_main
 
     return collect_main(split=a.split, out=a.out, preset=a.preset, limit=a.limit, data=a.data,
-                        layouts=a.layouts, every=a.every)
+                        layouts=a.layouts, every=a.every, procedural=a.procedural)
 
 
 def cmd_train_perception(a) -> int:
@@ -220,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--out", required=True, help="dataset folder to write")
     co.add_argument("--preset", default="cpu", help="mapping preset fixing frame and grid size")
     co.add_argument("--every", type=int, default=1, help="take every N-th trajectory")
+    co.add_argument("--procedural", type=int, default=0,
+                    help="also record the expert on this many procedural episodes "
+                         "(--limit 0: only those)")
     co.set_defaults(fn=cmd_alfred_collect)
 
     ex = sub.add_parser("expert", help="the full-knowledge expert planner")

@@ -62,6 +62,7 @@ class ExpertResult:
     goal: tuple[int, int]           # (satisfied, total) goal conditions at the end
     failures: int
     error: str = ""
+    targets: tuple = ()             # the object slot each action aimed at (-1: none)
 
     @property
     def length(self) -> int:
@@ -106,6 +107,7 @@ class _Expert:
         self.state = state
         self.frame = env.render(state) if frame is None else frame
         self.actions: list = []
+        self.targets: list = []
         self.failures = 0
         sc = state.scene
         self.nav = np.asarray(sc.nav)
@@ -168,6 +170,7 @@ class _Expert:
                               f"is not in view")
         self.state, self.frame, info = self.env.step(self.state, self.frame, action, mask)
         self.actions.append((action, mask))
+        self.targets.append(-1 if obj is None else int(obj))
         if not info.success:
             self.failures += 1
             if obj is not None:
@@ -571,4 +574,5 @@ def solve(state, info, task, env, frame=None, *, reach: float = REACH,
     vis = visible_objects(ex.state, ex.frame.instance, ex.cfg)
     s, ts = goal_conditions(ex.state, task_pt, vis)
     s, ts = int(s), int(ts)
-    return ExpertResult(ex.actions, ex.state, s == ts, (s, ts), ex.failures, error)
+    return ExpertResult(ex.actions, ex.state, s == ts, (s, ts), ex.failures, error,
+                        tuple(ex.targets))

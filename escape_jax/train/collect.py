@@ -1,5 +1,7 @@
 """Collect training trajectories the way the paper does: replay ALFRED's expert actions in the
-re-created scenes and record frames' labels (DISCO-style replay, `escape_jax/alfred/replay.py`).
+re-created scenes and record frames' labels (DISCO-style replay, `escape_jax/alfred/replay.py`);
+or, as extra data, record the expert planner's solutions of procedural episodes
+(`collect_procedural`).
 
 Each low action becomes a step (action, target object, current subgoal); the current subgoal of
 a step is the next interaction of its high-level subgoal (action and target class), which is
@@ -80,11 +82,56 @@ def collect_alfred(split: str, out: str | Path, resolution: int, grid: int, cell
     return write_records(out, records(), total=len(chosen))
 
 
+def planner_steps(actions, targets, types) -> list[tuple[int, int, int, int]]:
+    """The expert planner's executed (action, mask) list as `expert_steps` rows. Without
+    ALFRED's high-level subgoals, the subgoal of an interaction is itself and that of a
+    navigation action is none (Stop, "other"), as in ALFRED's GotoLocation subgoals."""
+    steps = []
+    for (a, _), t in zip(actions, targets):
+        a = act.ACTION_ID[a] if isinstance(a, str) else int(a)
+        if a in act.INTERACTIVE and t >= 0:
+            steps.append((a, t, a, cat.class_of_type(types[t])))
+        else:
+            steps.append((a, -1, act.STOP, cat.OTHER_CLASS))
+    return steps
+
+
+def collect_procedural(out: str | Path, n: int, resolution: int, grid: int, cell: float,
+                       seed0: int = 0) -> Path:
+    """Record the expert's solutions of `n` procedural episodes (room types in turn, seeds
+    from `seed0`, as `escape expert --procedural`) into `out`, in ALFRED scenes' slot sizes
+    so that both kinds of record share one dataset. Unsolved episodes are left out."""
+    from escape_jax.expert.planner import solve
+    from escape_jax.sim import rooms
+    from escape_jax.sim.procgen import generate_episode
+
+    cfg = alfred_config(SimConfig.default(resolution=resolution))
+    env = Env(cfg)
+
+    def records():
+        for k in range(n):
+            room, seed = rooms.ROOM_TYPES[k % len(rooms.ROOM_TYPES)], seed0 + k // len(rooms.ROOM_TYPES)
+            state, info, spec = generate_episode(room, seed, cfg)
+            res = solve(state, info, spec, env)
+            if not res.success:
+                continue
+            steps = planner_steps(res.actions, res.targets, info.types)
+            meta = {"source": "procedural", "room": room, "seed": seed,
+                    "task_type": spec.task_type, "expert_length": len(steps),
+                    "resolution": resolution, "grid": grid}
+            yield record_trajectory(env, state, steps, meta, grid=grid, cell=cell)
+
+    return write_records(out, records(), total=n)
+
+
 def main(split: str, out: str, preset: str, limit: int | None, data=None, layouts=None,
-         every: int = 1) -> int:
+         every: int = 1, procedural: int = 0) -> int:
     from escape_jax.model.config import MappingConfig
 
     m = MappingConfig.preset(preset)
-    collect_alfred(split, out, m.image_size, m.grid_size, m.cell, limit, data, layouts, every)
+    if limit != 0:
+        collect_alfred(split, out, m.image_size, m.grid_size, m.cell, limit, data, layouts, every)
+    if procedural:
+        collect_procedural(out, procedural, m.image_size, m.grid_size, m.cell)
     print(f"wrote {out}")
     return 0
