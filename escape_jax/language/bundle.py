@@ -4,8 +4,8 @@ jitted batched prediction.
 Files (escape_jax/data/parser/): `params.msgpack` (flax.serialization bytes of the params) and
 `meta.json` (config, vocabulary, label space, the params' sha256, training figures).
 Subfolders of the same form join it in an ensemble (`folder_for`): `member_*/` are more
-parsers for the goal+steps mode (other seeds); `goal/` is a goal-only specialist, used with
-the main parser in the goal-only mode. A missing, truncated or edited file raises ParserFileError naming the
+parsers for the goal+steps mode (other seeds); `goal/` and `goal_*/` are goal-only
+specialists, used with the main parser in the goal-only mode. A missing, truncated or edited file raises ParserFileError naming the
 file and what is wrong.
 """
 
@@ -217,15 +217,16 @@ def load(folder: str | Path | None = None) -> ParserBundle:
 
 def folder_for(mode: str, folder: str | Path | None = None) -> list[Path]:
     """The parser folders serving an input mode, ensembled when there are several: for
-    "goal+steps", `<folder>` and its `member_*` subfolders; for "goal", `<folder>/goal` (a
-    goal-only specialist) and `<folder>` when the specialist exists, else `<folder>` alone.
+    "goal+steps", `<folder>` and its `member_*` subfolders; for "goal", the goal-only
+    specialists `<folder>/goal` and `<folder>/goal_*`, then `<folder>` (the two-mode parser).
     (Members trained with steps made the goal-only ensemble worse: 0.794 against 0.801.)"""
     if mode not in ("goal", "goal+steps"):
         raise ValueError(f"unknown input mode {mode!r}; known: ('goal', 'goal+steps')")
     base = Path(folder) if folder is not None else PARSER_DIR
+    sub = lambda pattern: sorted(p for p in base.glob(pattern) if (p / META_FILE).is_file())
     if mode == "goal":
-        return [base / "goal", base] if (base / "goal" / META_FILE).is_file() else [base]
-    return [base] + sorted(p for p in base.glob("member_*") if (p / META_FILE).is_file())
+        return sub("goal") + sub("goal_*") + [base]
+    return [base] + sub("member_*")
 
 
 @functools.lru_cache(maxsize=8)

@@ -46,6 +46,7 @@ class TrainConfig:
     stop_after: int | None = None  # stop after this many epochs of the `epochs`-long schedule
     pretrain_epochs: int = 0       # masked-word pretraining of the encoder first (pretrain.py)
     mask_rate: float = 0.15
+    pretrain_seed: int | None = None  # the pretraining's seed (None: `seed`)
 
     @classmethod
     def tiny(cls, **kw) -> "TrainConfig":
@@ -135,9 +136,9 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     With `init`, training continues from that parser's params (its tokenizer, labels and
     config are kept; model_cfg is ignored) with a fresh optimiser and schedule. With
     `cfg.pretrain_epochs`, the encoder is first pretrained on the split's sentences
-    (pretrain.py) with the same batch size, learning rate and weight decay; `encoder` (params
-    returned by `pretrain_encoder` for the same data and model config) starts from an encoder
-    pretrained once for several fine-tuning runs instead."""
+    (pretrain.py) with the same batch size, learning rate and weight decay. `encoder`, the
+    params `pretrain_encoder` returned for the same data and configs, stands for that
+    pretraining (one pretraining shared by several fine-tuning runs): it is not run again."""
     cfg = cfg or TrainConfig.default()
     model_cfg = model_cfg or ParserConfig.default()
     t0 = time.time()
@@ -154,11 +155,9 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     if init is not None:
         params = jax.tree_util.tree_map(jnp.asarray, init.params)
     pretrain_history, shared_encoder = [], encoder is not None
-    if cfg.pretrain_epochs and encoder is not None:
-        raise ValueError("give either pretrain_epochs or a pretrained encoder, not both")
     if (cfg.pretrain_epochs or encoder is not None) and init is not None:
         raise ValueError("pretraining applies to a fresh parser, not to one given as init")
-    if cfg.pretrain_epochs:
+    if cfg.pretrain_epochs and encoder is None:
         encoder, pretrain_history = _pretrain(cfg, model_cfg, texts, tokenizer, log)
     if encoder is not None:
         params = with_encoder(params, encoder)
@@ -219,7 +218,8 @@ def _corpus(cfg: TrainConfig, model_cfg: ParserConfig, data):
 def _pretrain(cfg: TrainConfig, model_cfg: ParserConfig, texts, tokenizer, log):
     return pretrain(sentence_examples(texts, tokenizer, model_cfg.max_len), model_cfg,
                     cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n),
-                    cfg.mask_rate, cfg.seed, _batches, log)
+                    cfg.mask_rate, cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed,
+                    _batches, log)
 
 
 def pretrain_encoder(cfg: TrainConfig, model_cfg: ParserConfig, data: str | Path | None = None,
@@ -236,31 +236,54 @@ def param_count(params) -> int:
     return int(sum(np.prod(x.shape) for x in jax.tree_util.tree_leaves(params)))
 
 
-
 def shipped_recipe() -> dict[str, list[tuple[TrainConfig, ParserConfig]]]:
     """How the shipped parsers (escape_jax/data/parser) were trained, stage by stage (a later
     stage continues from the previous one's params): the two-mode parser in `.`, two more
-    members of the goal+steps ensemble (`member_1` both modes, `member_2` goal+steps only;
-    their seeds are offsets added to the run's seed), and the goal-only specialist in `goal/`
-    (ensembled with `.` in the goal-only mode)."""
+    members of the goal+steps ensemble (`member_1` both modes, `member_2` goal+steps only),
+    and six goal-only specialists with masked-word pretraining, ensembled with `.` in the
+    goal-only mode: `goal` and `goal_1` (3 pretraining epochs each, seeds 0 and 1) and
+    `goal_2` .. `goal_5` (seeds 0 .. 3 fine-tuned from one 6-epoch pretraining, seed 0). Seeds
+    are offsets added to the run's seed."""
     model = ParserConfig(d_model=96, mlp_dim=192, max_len=192)
-    return {
+    goal_model = dataclasses.replace(model, max_len=64)
+    specialist = TrainConfig(epochs=10, learning_rate=3e-3, modes=("goal",))
+    recipe = {
         ".": [(TrainConfig(epochs=5, learning_rate=3e-3, stop_after=3), model)],
         "member_1": [(TrainConfig(epochs=6, learning_rate=3e-3, seed=1), model)],
         "member_2": [(TrainConfig(epochs=6, learning_rate=3e-3, seed=2,
                                   modes=("goal+steps",)), model)],
-        "goal": [(TrainConfig(epochs=10, learning_rate=3e-3, modes=("goal",)),
-                  dataclasses.replace(model, max_len=64))],
+        "goal": [(dataclasses.replace(specialist, pretrain_epochs=3), goal_model)],
+        "goal_1": [(dataclasses.replace(specialist, pretrain_epochs=3, seed=1), goal_model)],
     }
+    for k in range(4):
+        recipe[f"goal_{k + 2}"] = [(dataclasses.replace(specialist, pretrain_epochs=6,
+                                                         pretrain_seed=0, seed=k), goal_model)]
+    return recipe
+
+
+def _pretraining_key(cfg: TrainConfig, model_cfg: ParserConfig) -> tuple:
+    """What a pretraining depends on: runs that agree on it share one (`cli_train`)."""
+    return (model_cfg, cfg.pretrain_epochs, cfg.mask_rate, cfg.pretrain_seed, cfg.batch_size,
+            cfg.learning_rate, cfg.warmup_steps, cfg.weight_decay, cfg.min_count, cfg.limit)
 
 
 def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
     """`escape train parser --out DIR [--data PATH] [--seed S]`: retrains the shipped parsers'
-    recipe into DIR and DIR/goal (use them with --parser-dir DIR)."""
+    recipe into DIR and its subfolders (use them with --parser-dir DIR); specialists that
+    share a pretraining (same `_pretraining_key`) run it once."""
+    encoders: dict = {}
     for sub, stages in shipped_recipe().items():
         bundle = None
         for cfg, model_cfg in stages:
-            bundle = train(dataclasses.replace(cfg, seed=seed + cfg.seed), model_cfg, data=data,
-                           out_dir=Path(out_dir) / sub, init=bundle)
+            cfg = dataclasses.replace(cfg, seed=seed + cfg.seed, pretrain_seed=seed + (
+                cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed))
+            encoder = None
+            if cfg.pretrain_epochs:
+                key = _pretraining_key(cfg, model_cfg)
+                if key not in encoders:
+                    encoders[key] = pretrain_encoder(cfg, model_cfg, data)[0]
+                encoder = encoders[key]
+            bundle = train(cfg, model_cfg, data=data, out_dir=Path(out_dir) / sub, init=bundle,
+                           encoder=encoder)
         print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
     return 0

@@ -1,5 +1,7 @@
 """Masked-word pretraining: the masking rule, its effect on the encoder, and its errors."""
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -46,8 +48,12 @@ def test_pretraining_lowers_its_loss_and_starts_the_parser_from_it():
     assert c.info["shared_encoder"] and not a.info["shared_encoder"]
     assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
                                                     jax.tree_util.tree_leaves(c.params)))
-    with pytest.raises(ValueError, match="not both"):
-        train(cfg, ParserConfig.tiny(), log=None, encoder=enc)
+    d = train(cfg, ParserConfig.tiny(), log=None, encoder=enc)   # stands for cfg's pretraining
+    assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
+                                                    jax.tree_util.tree_leaves(d.params)))
+    other = pretrain_encoder(dataclasses.replace(cfg, pretrain_seed=5), ParserConfig.tiny(),
+                             log=None)[0]
+    assert not np.array_equal(other["Embed_0"]["embedding"], enc["Embed_0"]["embedding"])
     with pytest.raises(ValueError, match="pretrain_epochs >= 1"):
         pretrain_encoder(plain_cfg, ParserConfig.tiny(), log=None)
 

@@ -64,6 +64,8 @@ def test_member_folders_join_the_ensemble(trained, tmp_path):
     trained.save(base / "goal")
     assert folder_for("goal+steps", base) == [base, base / "member_1"]
     assert folder_for("goal", base) == [base / "goal", base]
+    other.save(base / "goal_1")
+    assert folder_for("goal", base) == [base / "goal", base / "goal_1", base]
     ens = shipped("goal+steps", base)
     assert isinstance(ens, Ensemble) and len(ens.members) == 2
     goals = ["Put the apple in the fridge.", "Turn on the lamp while holding the book."]
