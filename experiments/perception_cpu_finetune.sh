@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Stages 2 to 8 of the shipped cpu run, each fine-tuning the previous one's export; resume
+# Stages 2 to 9 of the shipped cpu run, each fine-tuning the previous one's export; resume
 # with the same command after an interruption. Stage 2: the cpu preset's soft pooling and class
 # vectors, from stage 1 (experiments/perception_cpu.sh, hard pooling, 480 steps). Stage 3: adds
 # soft-Dice terms to both losses. Stage 4: more of stage 3 at a lower rate. Stage 5: image
 # pretraining (objective=image: single frames, 16 a step, backbone + pixel head + class vectors
 # only). Stage 6: the joint objective of stage 4 again from stage 5. Stage 7: stage 6's settings
 # again with OME's samples kept near their anchors (ome_ring=0.25) and one anchor height per
-# head (ome_anchor_prior=3). Stage 8: more of stage 7 with another seed (new windows). Then the
-# monitor learns on stage 8's maps, and evaluation.
+# head (ome_anchor_prior=3). Stage 8: more of stage 7 with another seed (new windows); stage 9:
+# more of stage 8 with seed 9. Then the monitor learns on stage 9's maps, and evaluation.
 set -euo pipefail
 stage() {  # stage WORKDIR INIT EXPORT SETTINGS...
   local dir=$1 init=$2 out=$3; shift 3
@@ -50,11 +50,16 @@ stage runs/perception_cpu8 runs/perception_cpu_stage7 runs/perception_cpu_stage8
   --map-set ome_ring=0.25 --map-set ome_anchor_prior=3 \
   --set steps=200 --set warmup=5 --set lr=3e-4 --set dice_map=1 --set dice_img=1 \
   --set checkpoint_every=10 --set seed=8
-python -m escape_jax.train.export runs/perception_cpu8      # -> the shipped perception_cpu
-RESUME=$([ -d runs/monitor_cpu8/checkpoints ] && echo --resume || true)
-escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu8 $RESUME \
-  --perception runs/perception_cpu_stage8 \
+# Stage 9 (2026-12-15): 200 steps, ~75 minutes with two other runs beside it; seed 9.
+stage runs/perception_cpu9 runs/perception_cpu_stage8 runs/perception_cpu_stage9 \
+  --map-set ome_ring=0.25 --map-set ome_anchor_prior=3 \
+  --set steps=200 --set warmup=5 --set lr=3e-4 --set dice_map=1 --set dice_img=1 \
+  --set checkpoint_every=10 --set seed=9
+python -m escape_jax.train.export runs/perception_cpu9      # -> the shipped perception_cpu
+RESUME=$([ -d runs/monitor_cpu9/checkpoints ] && echo --resume || true)
+escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu9 $RESUME \
+  --perception runs/perception_cpu_stage9 \
   --set steps=600 --set checkpoint_every=50 --set log_every=5
-python -m escape_jax.train.export runs/monitor_cpu8
+python -m escape_jax.train.export runs/monitor_cpu9
 escape eval perception --data runs/data/valid_seen --split valid_seen --json
 escape eval perception --data runs/data/dev_unseen --split dev_unseen --json
