@@ -261,9 +261,16 @@ def shipped_recipe() -> dict[str, list[tuple[TrainConfig, ParserConfig]]]:
     return recipe
 
 
+def _for_run(cfg: TrainConfig, seed: int) -> TrainConfig:
+    """A recipe stage's config for a run with base `seed` (the stage's seeds are offsets)."""
+    own = cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed
+    return dataclasses.replace(cfg, seed=seed + cfg.seed, pretrain_seed=seed + own)
+
+
 def _pretraining_key(cfg: TrainConfig, model_cfg: ParserConfig) -> tuple:
     """What a pretraining depends on: runs that agree on it share one (`cli_train`)."""
-    return (model_cfg, cfg.pretrain_epochs, cfg.mask_rate, cfg.pretrain_seed, cfg.batch_size,
+    seed = cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed
+    return (model_cfg, cfg.pretrain_epochs, cfg.mask_rate, seed, cfg.batch_size,
             cfg.learning_rate, cfg.warmup_steps, cfg.weight_decay, cfg.min_count, cfg.limit)
 
 
@@ -275,8 +282,7 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
     for sub, stages in shipped_recipe().items():
         bundle = None
         for cfg, model_cfg in stages:
-            cfg = dataclasses.replace(cfg, seed=seed + cfg.seed, pretrain_seed=seed + (
-                cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed))
+            cfg = _for_run(cfg, seed)
             encoder = None
             if cfg.pretrain_epochs:
                 key = _pretraining_key(cfg, model_cfg)

@@ -1,5 +1,7 @@
 """Training: same seed => same params; a different seed differs; saved bundles reload."""
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -72,3 +74,27 @@ def test_member_folders_join_the_ensemble(trained, tmp_path):
     fields, probs = ens.predict(goals, [None, None])
     assert len(fields) == 2 and set(fields[0]) == set(trained.predict(goals, [None, None])[0][0])
     assert np.all((probs > 0) & (probs <= 1))
+
+
+def test_the_recipe_describes_the_shipped_parsers_and_shares_one_pretraining():
+    import json
+
+    from escape_jax.language.bundle import PARSER_DIR
+    from escape_jax.language.train import _for_run, _pretraining_key, shipped_recipe
+
+    recipe = shipped_recipe()
+    assert set(recipe) == {p.name for p in PARSER_DIR.iterdir() if p.is_dir()} | {"."}
+    for sub, stages in recipe.items():
+        cfg, model_cfg = stages[-1]
+        meta = json.loads((PARSER_DIR / sub / "meta.json").read_text())
+        assert ParserConfig.from_json(meta["config"]).max_len == model_cfg.max_len
+        saved = meta["info"].get("train_config")
+        if saved is None:    # the first parser predates the recorded config
+            continue
+        want = {k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(cfg).items()}
+        assert {k: v for k, v in saved.items() if k in want} == {k: want[k] for k in saved}
+    keys = {sub: _pretraining_key(_for_run(s[-1][0], 5), s[-1][1]) for sub, s in recipe.items()
+            if s[-1][0].pretrain_epochs}
+    assert len({keys[f"goal_{k}"] for k in range(2, 6)}) == 1          # one 6-epoch run
+    assert len({keys["goal"], keys["goal_1"], keys["goal_2"]}) == 3
