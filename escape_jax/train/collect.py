@@ -110,7 +110,8 @@ def collect_procedural(out: str | Path, n: int, resolution: int, grid: int, cell
 
     def records():
         for k in range(n):
-            room, seed = rooms.ROOM_TYPES[k % len(rooms.ROOM_TYPES)], seed0 + k // len(rooms.ROOM_TYPES)
+            room = rooms.ROOM_TYPES[k % len(rooms.ROOM_TYPES)]
+            seed = seed0 + k // len(rooms.ROOM_TYPES)
             state, info, spec = generate_episode(room, seed, cfg)
             res = solve(state, info, spec, env)
             if not res.success:
@@ -128,6 +129,8 @@ def main(split: str, out: str, preset: str, limit: int | None, data=None, layout
          every: int = 1, procedural: int = 0) -> int:
     from escape_jax.model.config import MappingConfig
 
+    if limit == 0 and not procedural:
+        raise ValueError("nothing to collect: --limit 0 and no --procedural episodes")
     m = MappingConfig.preset(preset)
     if limit != 0:
         collect_alfred(split, out, m.image_size, m.grid_size, m.cell, limit, data, layouts, every)

@@ -1,11 +1,12 @@
 """Procedural episodes as training records: the expert's solution replayed with its labels."""
 
 import numpy as np
+import pytest
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
 from escape_jax.sim import actions as act
-from escape_jax.train.collect import collect_procedural, planner_steps
+from escape_jax.train.collect import collect_procedural, main, planner_steps
 from escape_jax.train.dataset import TrajectoryDataset, batched_renderer
 
 
@@ -34,3 +35,9 @@ def test_collect_procedural_records_the_expert_solution_deterministically(tmp_pa
     assert w["rgb"].shape[:2] == (1, 4) and w["map_label"].any()
     b = collect_procedural(tmp_path / "b", 1, 32, 24, 0.25, seed0=3)
     assert (a / "000000.npz").read_bytes() == (b / "000000.npz").read_bytes()
+
+
+def test_collect_refuses_to_collect_nothing(tmp_path):
+    with pytest.raises(ValueError, match="nothing to collect"):
+        main("train", str(tmp_path / "x"), "cpu", limit=0)
+    assert not (tmp_path / "x").exists()
