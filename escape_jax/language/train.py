@@ -48,6 +48,10 @@ class TrainConfig:
     mask_rate: float = 0.15
     pretrain_seed: int | None = None  # the pretraining's seed (None: `seed`)
 
+    @property
+    def pretraining_seed(self) -> int:
+        return self.seed if self.pretrain_seed is None else self.pretrain_seed
+
     @classmethod
     def tiny(cls, **kw) -> "TrainConfig":
         return dataclasses.replace(cls(epochs=1, batch_size=16, warmup_steps=2, limit=24), **kw)
@@ -142,11 +146,11 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     cfg = cfg or TrainConfig.default()
     model_cfg = model_cfg or ParserConfig.default()
     t0 = time.time()
-    eps, texts, tokenizer, space, fresh_cfg = _corpus(cfg, model_cfg, data)
+    eps, texts = _corpus(cfg, data)
     if init is not None:
         tokenizer, space, model_cfg = init.tokenizer, init.space, init.config
     else:
-        model_cfg = fresh_cfg
+        tokenizer, space, model_cfg = _vocabulary(cfg, model_cfg, eps, texts)
     xs, ys = make_examples(eps, tokenizer, space, model_cfg.max_len, cfg.modes)
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(cfg.seed)
@@ -201,25 +205,27 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     return bundle
 
 
-def _corpus(cfg: TrainConfig, model_cfg: ParserConfig, data):
-    """(episodes, texts, tokenizer, label space, model config sized to them) of the train
-    split: a pure function of the data, so separate runs agree on the vocabulary."""
+def _corpus(cfg: TrainConfig, data):
+    """(episodes, texts: every goal and step sentence) of the train split."""
     eps = episodes(load_trajectories("train", data, cfg.limit))
     if not eps:
         raise ValueError("no training episodes (trajectories without turk_annotations?)")
-    texts = [e.goal for e in eps] + [s for e in eps for s in e.steps]
+    return eps, [e.goal for e in eps] + [s for e in eps for s in e.steps]
+
+
+def _vocabulary(cfg: TrainConfig, model_cfg: ParserConfig, eps, texts):
+    """(tokenizer, label space, model config sized to them): a pure function of the data, so
+    separate runs agree on the vocabulary."""
     tokenizer = build_tokenizer(texts, cfg.min_count)
     space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
-    model_cfg = dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
-                                    field_sizes=tuple(space.sizes().items()))
-    return eps, texts, tokenizer, space, model_cfg
+    return tokenizer, space, dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
+                                                 field_sizes=tuple(space.sizes().items()))
 
 
 def _pretrain(cfg: TrainConfig, model_cfg: ParserConfig, texts, tokenizer, log):
     return pretrain(sentence_examples(texts, tokenizer, model_cfg.max_len), model_cfg,
                     cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n),
-                    cfg.mask_rate, cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed,
-                    _batches, log)
+                    cfg.mask_rate, cfg.pretraining_seed, _batches, log)
 
 
 def pretrain_encoder(cfg: TrainConfig, model_cfg: ParserConfig, data: str | Path | None = None,
@@ -228,7 +234,8 @@ def pretrain_encoder(cfg: TrainConfig, model_cfg: ParserConfig, data: str | Path
     train split, for `train(..., encoder=...)`: one pretraining shared by several seeds."""
     if not cfg.pretrain_epochs:
         raise ValueError("pretrain_encoder needs cfg.pretrain_epochs >= 1")
-    _, texts, tokenizer, _, model_cfg = _corpus(cfg, model_cfg, data)
+    eps, texts = _corpus(cfg, data)
+    tokenizer, _, model_cfg = _vocabulary(cfg, model_cfg, eps, texts)
     return _pretrain(cfg, model_cfg, texts, tokenizer, log)
 
 
@@ -263,14 +270,12 @@ def shipped_recipe() -> dict[str, list[tuple[TrainConfig, ParserConfig]]]:
 
 def _for_run(cfg: TrainConfig, seed: int) -> TrainConfig:
     """A recipe stage's config for a run with base `seed` (the stage's seeds are offsets)."""
-    own = cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed
-    return dataclasses.replace(cfg, seed=seed + cfg.seed, pretrain_seed=seed + own)
+    return dataclasses.replace(cfg, seed=seed + cfg.seed, pretrain_seed=seed + cfg.pretraining_seed)
 
 
 def _pretraining_key(cfg: TrainConfig, model_cfg: ParserConfig) -> tuple:
     """What a pretraining depends on: runs that agree on it share one (`cli_train`)."""
-    seed = cfg.seed if cfg.pretrain_seed is None else cfg.pretrain_seed
-    return (model_cfg, cfg.pretrain_epochs, cfg.mask_rate, seed, cfg.batch_size,
+    return (model_cfg, cfg.pretrain_epochs, cfg.mask_rate, cfg.pretraining_seed, cfg.batch_size,
             cfg.learning_rate, cfg.warmup_steps, cfg.weight_decay, cfg.min_count, cfg.limit)
 
 

@@ -66,15 +66,24 @@ class Record:
         return m
 
 
+@functools.lru_cache(maxsize=8)
+def _frame_labellers(cfg: SimConfig, cell: float):
+    """Jitted (map update, monitor label) of a config, compiled once per process rather than
+    once per recorded trajectory."""
+    upd = jax.jit(lambda m, f, s, origin: lab.update_map(m, f.semantic, f.instance, f.depth, s,
+                                                          origin, cfg, cell))
+    mon = jax.jit(lambda s, inst, a: lab.monitor_label(s, inst, a, cfg))
+    return upd, mon
+
+
 def record_trajectory(env, state: WorldState, steps, meta: dict, grid: int = 100,
                       cell: float = 0.25) -> Record:
     """Execute `steps` = [(action_id, target_obj, subgoal_action, subgoal_class), ...] with true
     masks from `state`, collecting labels at every frame. Stops early when the episode ends."""
     cfg: SimConfig = env.cfg
     origin = state.agent_xz
-    upd = jax.jit(lambda m, f, s: lab.update_map(m, f.semantic, f.instance, f.depth, s, origin,
-                                                  cfg, cell))
-    mon = jax.jit(lambda s, inst, a: lab.monitor_label(s, inst, a, cfg))
+    map_update, mon = _frame_labellers(cfg, cell)
+    upd = lambda m, f, s: map_update(m, f, s, origin)
     state, frame = env.reset(state)
     seen = jnp.zeros((grid, grid, cat.NUM_CLASSES), bool)
     dyn = {k: [] for k in _DYNAMIC}

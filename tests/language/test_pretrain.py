@@ -15,6 +15,11 @@ from escape_jax.language.train import TrainConfig, pretrain_encoder, train
 pytestmark = pytest.mark.usefixtures("fast_compile")
 
 
+def same_params(a, b) -> bool:
+    return all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
+                                                    jax.tree_util.tree_leaves(b.params)))
+
+
 def test_mask_tokens_hides_only_words_at_the_rate():
     rng = np.random.default_rng(0)
     ids = rng.integers(STEP_ID + 1, 500, (64, 32))
@@ -39,18 +44,15 @@ def test_pretraining_lowers_its_loss_and_starts_the_parser_from_it():
     assert not np.allclose(a.params["Embed_0"]["embedding"], plain.params["Embed_0"]["embedding"])
     assert "mlm_out" not in a.params and set(a.params) == set(plain.params)
     b = train(cfg, ParserConfig.tiny(), log=None)       # deterministic, pretraining included
-    assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
-                                                    jax.tree_util.tree_leaves(b.params)))
+    assert same_params(a, b)
     # one pretraining shared by several fine-tuning runs gives exactly the same parser
     enc, _ = pretrain_encoder(cfg, ParserConfig.tiny(), log=None)
     plain_cfg = TrainConfig.tiny(limit=12, modes=("goal",), learning_rate=5e-3)
     c = train(plain_cfg, ParserConfig.tiny(), log=None, encoder=enc)
     assert c.info["shared_encoder"] and not a.info["shared_encoder"]
-    assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
-                                                    jax.tree_util.tree_leaves(c.params)))
+    assert same_params(a, c)
     d = train(cfg, ParserConfig.tiny(), log=None, encoder=enc)   # stands for cfg's pretraining
-    assert all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
-                                                    jax.tree_util.tree_leaves(d.params)))
+    assert same_params(a, d)
     other = pretrain_encoder(dataclasses.replace(cfg, pretrain_seed=5), ParserConfig.tiny(),
                              log=None)[0]
     assert not np.array_equal(other["Embed_0"]["embedding"], enc["Embed_0"]["embedding"])
