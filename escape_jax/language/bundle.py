@@ -5,8 +5,9 @@ Files (escape_jax/data/parser/): `params.msgpack` (flax.serialization bytes of t
 `meta.json` (config, vocabulary, label space, the params' sha256, training figures).
 Subfolders of the same form join it in an ensemble (`folder_for`): `member_*/` are more
 parsers for the goal+steps mode (other seeds); `goal/` and `goal_*/` are goal-only
-specialists, used with the main parser in the goal-only mode. A missing, truncated or edited file raises ParserFileError naming the
-file and what is wrong.
+specialists, used with the main parser in the goal-only mode, which also reads the training
+goals remembered in `goal_memory.npz` (memory.py). A missing, truncated or edited file raises
+ParserFileError naming the file and what is wrong.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from escape_jax.language import memory as goal_memory
 from escape_jax.language.labels import FIELDS, LabelSpace, constrained_decode
 from escape_jax.language.parser import Parser, ParserConfig
 from escape_jax.language.tokenizer import Tokenizer
@@ -133,9 +135,11 @@ class ParserBundle(_Predictor):
 @dataclasses.dataclass(frozen=True)
 class Ensemble(_Predictor):
     """Parsers sharing a tokenizer and label space whose log-probabilities are averaged before
-    the constrained decoding (the goal-only mode: a goal specialist + the two-mode parser)."""
+    the constrained decoding (the goal-only mode: goal specialists + the two-mode parser), with
+    the prior of a goal memory added where the goal was seen in training (goal-only ids only)."""
 
     members: tuple[ParserBundle, ...]
+    memory: goal_memory.GoalMemory | None = None
 
     def __post_init__(self):
         if not self.members:
@@ -143,6 +147,12 @@ class Ensemble(_Predictor):
         for m in self.members[1:]:
             if m.tokenizer != self.members[0].tokenizer or m.space != self.members[0].space:
                 raise ParserFileError("ensemble members differ in vocabulary or label space")
+        if self.memory is not None and self.memory.fingerprint != goal_memory.fingerprint(
+                self.tokenizer, self.space):
+            raise ParserFileError("the goal memory indexes another vocabulary or label space")
+        if self.memory is not None and self.memory.max_len != self.max_len:
+            raise ParserFileError(f"the goal memory encoded goals at max_len "
+                                  f"{self.memory.max_len}, the ensemble at {self.max_len}")
 
     @property
     def tokenizer(self) -> Tokenizer:
@@ -165,6 +175,9 @@ class Ensemble(_Predictor):
         ids = jnp.asarray(ids)
         logps = [m._logp(m.params, ids) for m in self.members]
         mean = {f: sum(lp[f] for lp in logps) / len(logps) for f in FIELDS}
+        if self.memory is not None:
+            prior, _ = self.memory.prior(np.asarray(ids))
+            mean = {f: mean[f] + prior[f] for f in FIELDS}
         idx, score = self._decode(mean)
         return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)
 
@@ -235,12 +248,20 @@ def _load_cached(folder: str) -> ParserBundle:
 
 
 @functools.lru_cache(maxsize=8)
-def _shipped(folders: tuple[str, ...]):
+def _shipped(folders: tuple[str, ...], memory_folder: str | None):
     members = tuple(_load_cached(f) for f in folders)
-    return members[0] if len(members) == 1 else Ensemble(members)
+    try:
+        memory = (goal_memory.load(memory_folder, members[0].tokenizer, members[0].space)
+                  if memory_folder is not None else None)
+    except goal_memory.MemoryFileError as e:
+        raise ParserFileError(str(e)) from None
+    return members[0] if len(members) == 1 and memory is None else Ensemble(members, memory)
 
 
 def shipped(mode: str = "goal+steps", folder: str | Path | None = None):
     """The parser (a ParserBundle or an Ensemble) for an input mode, by default the packaged
-    one, loaded once per process."""
-    return _shipped(tuple(str(f) for f in folder_for(mode, folder)))
+    one, loaded once per process; in the goal-only mode with `<folder>/goal_memory.npz` when
+    the folder has one."""
+    folders = folder_for(mode, folder)
+    memory_folder = str(folders[-1]) if mode == "goal" else None
+    return _shipped(tuple(str(f) for f in folders), memory_folder)

@@ -22,7 +22,8 @@ import numpy as np
 import optax
 
 from escape_jax.alfred.data import episodes, load_trajectories
-from escape_jax.language.bundle import ParserBundle
+from escape_jax.language import memory
+from escape_jax.language.bundle import ParserBundle, folder_for, load
 from escape_jax.language.labels import FIELDS, build_label_space, field_values
 from escape_jax.language.parser import Parser, ParserConfig
 from escape_jax.language.pretrain import pretrain, sentence_examples, with_encoder
@@ -297,4 +298,9 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
             bundle = train(cfg, model_cfg, data=data, out_dir=Path(out_dir) / sub, init=bundle,
                            encoder=encoder)
         print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
+    base = load(out_dir)
+    max_len = min(load(f).config.max_len for f in folder_for("goal", out_dir))
+    path = memory.from_episodes(_corpus(TrainConfig(), data)[0], base.tokenizer, base.space,
+                                max_len).save(out_dir)
+    print(f"saved the goal memory to {path}")
     return 0
