@@ -115,7 +115,7 @@ def cmd_eval_templates(a) -> int:
 def cmd_train_parser(a) -> int:
     from escape_jax.language.train import cli_train
 
-    return cli_train(a.out, a.data, a.seed)
+    return cli_train(a.out, a.data, a.seed, a.only)
 
 
 # -- perception ---------------------------------------------------------------------------
@@ -272,6 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--out", required=True, help="folder to write the trained parser to")
     tp.add_argument("--data", default=None, help="training trajectories (default: vendored train)")
     tp.add_argument("--seed", type=int, default=0)
+    tp.add_argument("--only", action="append", metavar="NAME",
+                    help="train only this part of the recipe (repeatable): '.' the two-mode "
+                         "parser, member_1, member_2, goal, goal_1 .. goal_5")
     tp.set_defaults(fn=cmd_train_parser)
     for name, fn in (("perception", cmd_train_perception), ("monitor", cmd_train_monitor)):
         t = tr.add_parser(name, help=f"train the {name} model on a collected dataset")

@@ -18,6 +18,8 @@ def test_bad_input_is_a_clear_error_not_a_crash(capsys):
     assert cli.main(["train", "perception", "--data", "d", "--workdir", "w",
                      "--set", "nonsense=3"]) == 2
     assert "unknown config key" in capsys.readouterr().err
+    assert cli.main(["train", "parser", "--out", "/tmp/none", "--only", "goal_9"]) == 2
+    assert "unknown parser(s) ['goal_9']" in capsys.readouterr().err
 
 
 def test_overrides_are_typed():

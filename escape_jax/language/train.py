@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -280,12 +280,21 @@ def _pretraining_key(cfg: TrainConfig, model_cfg: ParserConfig) -> tuple:
             cfg.learning_rate, cfg.warmup_steps, cfg.weight_decay, cfg.min_count, cfg.limit)
 
 
-def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
-    """`escape train parser --out DIR [--data PATH] [--seed S]`: retrains the shipped parsers'
-    recipe into DIR and its subfolders (use them with --parser-dir DIR); specialists that
-    share a pretraining (same `_pretraining_key`) run it once."""
+def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
+              only: Sequence[str] | None = None) -> int:
+    """`escape train parser --out DIR [--data PATH] [--seed S] [--only NAME ...]`: retrains
+    the shipped parsers' recipe (or only the named subfolders of it, `.` the two-mode parser)
+    into DIR (use it with --parser-dir DIR); specialists that share a pretraining (same
+    `_pretraining_key`) run it once. With the two-mode parser, the goal memory of the train
+    split is written beside it."""
+    recipe = shipped_recipe()
+    unknown = sorted(set(only or ()) - set(recipe))
+    if unknown:
+        raise ValueError(f"unknown parser(s) {unknown}; the recipe has {sorted(recipe)}")
     encoders: dict = {}
-    for sub, stages in shipped_recipe().items():
+    for sub, stages in recipe.items():
+        if only and sub not in only:
+            continue
         bundle = None
         for cfg, model_cfg in stages:
             cfg = _for_run(cfg, seed)
@@ -298,9 +307,10 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0) -> int:
             bundle = train(cfg, model_cfg, data=data, out_dir=Path(out_dir) / sub, init=bundle,
                            encoder=encoder)
         print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
-    base = load(out_dir)
-    max_len = min(load(f).config.max_len for f in folder_for("goal", out_dir))
-    path = memory.from_episodes(_corpus(TrainConfig(), data)[0], base.tokenizer, base.space,
-                                max_len).save(out_dir)
-    print(f"saved the goal memory to {path}")
+    if not only or "." in only:
+        base = load(out_dir)
+        max_len = min(load(f).config.max_len for f in folder_for("goal", out_dir))
+        path = memory.from_episodes(_corpus(TrainConfig(), data)[0], base.tokenizer,
+                                    base.space, max_len).save(out_dir)
+        print(f"saved the goal memory to {path}")
     return 0
