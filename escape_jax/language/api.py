@@ -13,6 +13,8 @@ import json
 import sys
 from typing import Sequence
 
+import numpy as np
+
 from escape_jax.language.bundle import ParserBundle, ParserFileError, shipped
 from escape_jax.language.templates import Subgoal, expand
 from escape_jax.language.tokenizer import SPECIALS, UNK
@@ -33,6 +35,7 @@ class Parse:
     confidence: float  # the parser's joint probability of all six fields
     subgoals: tuple[Subgoal, ...]
     mode: str  # "goal" or "goal+steps"
+    remembered: int = 0  # training goals with exactly these words (goal-only mode, memory.py)
 
     @property
     def pddl_params(self) -> dict:
@@ -42,7 +45,7 @@ class Parse:
 
     def to_json(self) -> dict:
         return {"task_type": self.task_type, **self.pddl_params, "confidence": self.confidence,
-                "mode": self.mode,
+                "mode": self.mode, "remembered": self.remembered,
                 "subgoals": [{"action": g.action, "target": g.target} for g in self.subgoals]}
 
 
@@ -85,13 +88,16 @@ def parse_many(texts: Sequence[str], steps: Sequence[Sequence[str] | None] | Non
         for i in rows:
             _check(b, texts[i], steps[i])
         values, probs = b.predict([texts[i] for i in rows], [steps[i] for i in rows])
-        for i, v, p in zip(rows, values, probs):
+        memory = getattr(b, "memory", None) if mode == "goal" else None
+        seen = (memory.matches(b.encode([texts[i] for i in rows], [None] * len(rows)))
+                if memory is not None else np.zeros(len(rows), np.int64))
+        for i, v, p, n in zip(rows, values, probs, seen):
             sliced = v["object_sliced"] == "1"
             subgoals = expand(v["task_type"], v["object_target"], v["parent_target"],
                               v["mrecep_target"], v["toggle_target"], sliced)
             out[i] = Parse(v["task_type"], v["object_target"], v["parent_target"],
                            v["mrecep_target"], v["toggle_target"], sliced, float(p), subgoals,
-                           mode)
+                           mode, int(n))
     return out
 
 
@@ -110,7 +116,11 @@ def format_parse(p: Parse) -> str:
              f"confidence     {p.confidence:.3f}"
              + ("  (low: the instruction may be ambiguous)" if p.confidence < LOW_CONFIDENCE
                 else ""),
-             f"mode           {p.mode}", "subgoals"]
+             f"mode           {p.mode}"]
+    if p.remembered:
+        lines.append(f"remembered     the words of {p.remembered} training goal(s): their "
+                     f"labels weigh in")
+    lines.append("subgoals")
     lines += [f"  {i + 1:2d}. {g}" for i, g in enumerate(p.subgoals)]
     return "\n".join(lines)
 

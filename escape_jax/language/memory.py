@@ -75,6 +75,10 @@ class GoalMemory:
                 out[f][i] = self.weight * np.log(freq + self.floor)
         return out, hit
 
+    def matches(self, ids: np.ndarray) -> np.ndarray:
+        """How many training goals each row of goal-only token ids (B, L) equals (B,)."""
+        return np.array([len(self.table.get(_key(r), ())) for r in np.asarray(ids)], np.int64)
+
     def save(self, folder: str | Path) -> Path:
         keys = list(self.table)
         rows = [np.frombuffer(k, np.int32) for k in keys]

@@ -55,3 +55,13 @@ def test_cli(capsys):
     assert cli_parse("put it", parser_dir="/nonexistent") == 2
     assert "missing" in capsys.readouterr().err
     assert api.LOW_CONFIDENCE < 1
+
+
+def test_remembered_counts_training_goals_with_the_same_words():
+    goal = episodes(load_trajectories("train", limit=1))[0].goal
+    p, q, r = parse_many([goal.upper(), goal, "Put the mug from the microwave into the sink."],
+                         [None, ["pick it up", "put it down"], None])
+    assert p.remembered >= 1 and p.to_json()["remembered"] == p.remembered
+    assert q.mode == "goal+steps" and q.remembered == 0  # the memory serves goal-only input
+    assert r.remembered == 0
+    assert "remembered" in api.format_parse(p) and "remembered" not in api.format_parse(r)
