@@ -63,3 +63,21 @@ escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_
 python -m escape_jax.train.export runs/monitor_cpu9
 escape eval perception --data runs/data/valid_seen --split valid_seen --json
 escape eval perception --data runs/data/dev_unseen --split dev_unseen --json
+# Stage 10 (2026-12-15, measured, not shipped: map mIoU +0.00004 / +0.00007, image +0.0035 /
+# +0.002, monitor F1 lower; docs/training.md): 200 steps from stage 9, seed 10, ~60 minutes
+# with a parser training beside it. Run with STAGE10=1.
+if [ "${STAGE10:-0}" = 1 ]; then
+  stage runs/perception_cpu10 runs/perception_cpu_stage9 runs/perception_cpu_stage10 \
+    --map-set ome_ring=0.25 --map-set ome_anchor_prior=3 \
+    --set steps=200 --set warmup=5 --set lr=3e-4 --set dice_map=1 --set dice_img=1 \
+    --set checkpoint_every=10 --set seed=10
+  RESUME=$([ -d runs/monitor_cpu10/checkpoints ] && echo --resume || true)
+  escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu10 $RESUME \
+    --perception runs/perception_cpu_stage10 \
+    --set steps=600 --set checkpoint_every=50 --set log_every=5
+  python -m escape_jax.train.export runs/monitor_cpu10 --out runs/monitor_cpu_stage10
+  for s in valid_seen dev_unseen; do
+    escape eval perception --data runs/data/$s --split $s --json \
+      --perception runs/perception_cpu_stage10 --monitor runs/monitor_cpu_stage10
+  done
+fi
