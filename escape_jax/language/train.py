@@ -23,7 +23,7 @@ import optax
 
 from escape_jax.alfred.data import episodes, load_trajectories
 from escape_jax.language import memory
-from escape_jax.language.bundle import ParserBundle, folder_for, load
+from escape_jax.language.bundle import META_FILE, ParserBundle, folder_for, load
 from escape_jax.language.labels import FIELDS, build_label_space, field_values
 from escape_jax.language.parser import Parser, ParserConfig
 from escape_jax.language.pretrain import pretrain, sentence_examples, with_encoder
@@ -285,8 +285,8 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
     """`escape train parser --out DIR [--data PATH] [--seed S] [--only NAME ...]`: retrains
     the shipped parsers' recipe (or only the named subfolders of it, `.` the two-mode parser)
     into DIR (use it with --parser-dir DIR); specialists that share a pretraining (same
-    `_pretraining_key`) run it once. With the two-mode parser, the goal memory of the train
-    split is written beside it."""
+    `_pretraining_key`) run it once. Once DIR holds the two-mode parser, the goal memory of
+    the train split is (re)written beside it, encoded as DIR's goal-mode ensemble encodes."""
     recipe = shipped_recipe()
     unknown = sorted(set(only or ()) - set(recipe))
     if unknown:
@@ -307,7 +307,7 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
             bundle = train(cfg, model_cfg, data=data, out_dir=Path(out_dir) / sub, init=bundle,
                            encoder=encoder)
         print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
-    if not only or "." in only:
+    if (Path(out_dir) / META_FILE).is_file():  # (re)written for the goal-mode folders now there
         base = load(out_dir)
         max_len = min(load(f).config.max_len for f in folder_for("goal", out_dir))
         path = memory.from_episodes(_corpus(TrainConfig(), data)[0], base.tokenizer,
