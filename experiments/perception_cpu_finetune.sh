@@ -56,15 +56,18 @@ stage runs/perception_cpu9 runs/perception_cpu_stage8 runs/perception_cpu_stage9
   --set steps=200 --set warmup=5 --set lr=3e-4 --set dice_map=1 --set dice_img=1 \
   --set checkpoint_every=10 --set seed=9
 python -m escape_jax.train.export runs/perception_cpu9      # -> the shipped perception_cpu
-RESUME=$([ -d runs/monitor_cpu9/checkpoints ] && echo --resume || true)
-escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu9 $RESUME \
-  --perception runs/perception_cpu_stage9 \
-  --set steps=600 --set checkpoint_every=50 --set log_every=5
-python -m escape_jax.train.export runs/monitor_cpu9
+# The shipped monitor (2026-12-15): the cpu preset (1,500 steps, pos_weight 3) on the
+# manipulable-in-range labels, over stage 9's predicted maps. runs/data must hold datasets
+# collected with those labels (older ones are refused: re-collect them with the lines of
+# experiments/perception_cpu.sh after moving the old folders away).
+RESUME=$([ -d runs/monitor_cpu9m2/checkpoints ] && echo --resume || true)
+escape train monitor --preset cpu --data runs/data/train --workdir runs/monitor_cpu9m2 $RESUME \
+  --perception runs/perception_cpu_stage9 --set log_every=5
+python -m escape_jax.train.export runs/monitor_cpu9m2
 escape eval perception --data runs/data/valid_seen --split valid_seen --json
 escape eval perception --data runs/data/dev_unseen --split dev_unseen --json
 # Stage 10 (2026-12-15, measured, not shipped: map mIoU +0.00004 / +0.00007, image +0.0035 /
-# +0.002, monitor F1 lower; docs/training.md): 200 steps from stage 9, seed 10, ~60 minutes
+# +0.002, monitor F1 lower on the old monitor labels; docs/training.md): 200 steps from stage 9, seed 10, ~60 minutes
 # with a parser training beside it. Run with STAGE10=1.
 if [ "${STAGE10:-0}" = 1 ]; then
   stage runs/perception_cpu10 runs/perception_cpu_stage9 runs/perception_cpu_stage10 \

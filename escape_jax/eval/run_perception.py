@@ -21,7 +21,7 @@ from escape_jax.eval.perception import evaluate_perception, monitor_scores
 from escape_jax.model.config import MappingConfig
 from escape_jax.train.checkpoint import SHIPPED, load_params, read_meta
 from escape_jax.train.config import MonitorTrainConfig
-from escape_jax.train.dataset import TrajectoryDataset
+from escape_jax.train.dataset import MONITOR_KEY, TrajectoryDataset
 
 
 def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfig) -> Path:
@@ -30,7 +30,7 @@ def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfi
     from escape_jax.train.collect import collect_alfred
 
     key = hashlib.sha1(json.dumps([split, str(data), str(layouts), limit, mcfg.image_size,
-                                   mcfg.grid_size]).encode()).hexdigest()[:10]
+                                   mcfg.grid_size, MONITOR_KEY]).encode()).hexdigest()[:10]
     out = Path("runs/cache") / f"{split}-{key}"
     if not (out / "index.jsonl").exists():
         collect_alfred(split, out, mcfg.image_size, mcfg.grid_size, mcfg.cell, limit, data, layouts)

@@ -6,8 +6,13 @@
   lifted to the world with its true depth and lands in a memory cell (grid of
   `escape_jax.geometry`: cell (G//2, G//2) centred on the episode's start). Floor is kept only
   where nothing else has been seen in the cell, so "navigable" = only Floor on.
-* The monitor label says, per class, whether some instance of it is visible within 1.5 m and the
-  interaction the current subgoal needs would succeed on it from here (tried on the true state).
+* The monitor label is the paper's "manipulable" vector (section 3.3): per class, whether some
+  visible instance of it is semantically manipulable (pickupable, a receptacle, openable,
+  toggleable or sliceable, and not the held object) and within the 1.5 m operational range,
+  whatever the current subgoal is, so that the monitor fires while the agent walks past a
+  target (its purpose: preempting the plan). Until 2026-12-15 it was the classes on which the
+  current subgoal's own action would succeed, all False while walking; records of that kind
+  are refused by `train.dataset.read_record`.
 """
 
 from __future__ import annotations
@@ -50,23 +55,25 @@ def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
     return m.at[..., cat.FLOOR_CLASS].set(m[..., cat.FLOOR_CLASS] & ~others)
 
 
-def monitor_label(state: WorldState, instance: jax.Array, action: jax.Array,
-                  cfg: SimConfig, max_objects: int = 16) -> jax.Array:
-    """bool[87]: classes on which `action` (the current subgoal's interaction) succeeds now.
+def monitor_label(state: WorldState, instance: jax.Array, cfg: SimConfig,
+                  max_objects: int = 16) -> jax.Array:
+    """bool[87]: classes with a visible instance that is manipulable within operational range.
 
-    The `max_objects` largest objects in view are each tried with their true mask (a smaller
-    one is too far or too small to matter in practice); navigation actions give all False.
+    Each of the `max_objects` largest objects in view is resolved under its own true mask as an
+    interaction would resolve it (the top-IoU interactable instance, held object excluded) and
+    must be that object and within the visibility distance (a smaller one is too far or too
+    small to matter in practice).
     """
     n = state.obj_active.shape[0]
     counts = act.pixel_counts(instance, n)
     k = min(max_objects, n)
     top_counts, cand = jax.lax.top_k(counts, k)
 
-    def works(o):
-        _, ok, _ = act.apply_action(state, action, instance == o, instance, cfg)
-        return ok
+    def manipulable(o):
+        tgt, found = act.resolve_mask(state, instance == o, instance)
+        near = act.object_distance(state, tgt, cfg.camera_height) <= cfg.visibility_distance
+        return found & near & (tgt == o)
 
-    ok = jax.vmap(works)(cand) & (top_counts > 0)
-    interactive = (action >= act.PICKUP) & (action < act.STOP)
+    ok = jax.vmap(manipulable)(cand) & (top_counts > 0)
     cls = jnp.asarray(cat.type_tables()["class_of"])[state.scene.obj_type[cand]]
-    return jnp.zeros(cat.NUM_CLASSES, bool).at[cls].max(ok & interactive)
+    return jnp.zeros(cat.NUM_CLASSES, bool).at[cls].max(ok)

@@ -72,7 +72,8 @@ class MonitorTrainConfig:
     warmup: int = 50
     weight_decay: float = 0.01
     clip: float = 1.0
-    pos_weight: float = 30.0      # positives are rare: ~1 (frame, class) pair in 500
+    pos_weight: float = 3.0       # positives: ~3.7 manipulable classes of 87 per frame (1 in
+                                  # 23, valid_seen); 30 suited the subgoal-action labels' 1 in 500
     map_source: str = "predicted" # the crop's map: "predicted" by a perception model, or "label"
     crop_trajectories: int = 120  # predicted crops are computed once for this many trajectories
     crop_frames: int = 48         # ... from their first frames

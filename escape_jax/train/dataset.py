@@ -28,6 +28,8 @@ from escape_jax.sim import actions as act
 from escape_jax.sim import labels as lab
 from escape_jax.sim.state import Scene, WorldState, no_shelves
 
+MONITOR_KEY = "manipulable"  # the file key of the monitor labels (sim.labels.monitor_label)
+
 _DYNAMIC = [f.name for f in dataclasses.fields(WorldState) if f.name != "scene"]
 _SCENE = [f.name for f in dataclasses.fields(Scene)]
 
@@ -43,7 +45,7 @@ class Record:
     target: np.ndarray     # i32[T]  object acted on (-1 for navigation)
     success: np.ndarray    # bool[T]
     subgoal: np.ndarray    # i32[T+1, 2] (interaction action id, target class) of the current subgoal
-    monitor: np.ndarray    # bool[T+1, 87]
+    monitor: np.ndarray    # bool[T+1, 87] manipulable classes in range (sim.labels.monitor_label)
     map_new: np.ndarray    # i32[K] flat (cell * 87 + class) entries, in order of first sight
     map_offsets: np.ndarray  # i32[T+2] map_new[offsets[t]:offsets[t+1]] first seen at frame t
 
@@ -72,7 +74,7 @@ def _frame_labellers(cfg: SimConfig, cell: float):
     once per recorded trajectory."""
     upd = jax.jit(lambda m, f, s, origin: lab.update_map(m, f.semantic, f.instance, f.depth, s,
                                                           origin, cfg, cell))
-    mon = jax.jit(lambda s, inst, a: lab.monitor_label(s, inst, a, cfg))
+    mon = jax.jit(lambda s, inst: lab.monitor_label(s, inst, cfg))
     return upd, mon
 
 
@@ -99,7 +101,7 @@ def record_trajectory(env, state: WorldState, steps, meta: dict, grid: int = 100
         new.extend(np.flatnonzero(raw.reshape(-1)).tolist())
         offsets.append(len(new))
         subs.append(sub)
-        mons.append(np.asarray(mon(st, fr.instance, jnp.int32(sub[0]))))
+        mons.append(np.asarray(mon(st, fr.instance)))
 
     for a, target, sub_a, sub_c in steps:
         observe(state, frame, (sub_a, sub_c))
@@ -132,8 +134,9 @@ def write_records(root: str | Path, records, total: int | None = None) -> Path:
             name = f"{i:06d}.npz"
             arrays = {f"scene.{k}": v for k, v in rec.scene.items()}
             arrays.update({f"dyn.{k}": v for k, v in rec.dynamic.items()})
-            for k in ("action", "target", "success", "subgoal", "monitor", "map_new", "map_offsets"):
+            for k in ("action", "target", "success", "subgoal", "map_new", "map_offsets"):
                 arrays[k] = getattr(rec, k)
+            arrays[MONITOR_KEY] = rec.monitor
             np.savez_compressed(root / name, meta=np.asarray(json.dumps(rec.meta)), **arrays)
             idx.write(json.dumps({"file": name, "length": rec.length, **rec.meta}) + "\n")
             idx.flush()  # an interrupted writer leaves a consistent index
@@ -152,8 +155,13 @@ def read_record(path: str | Path) -> Record:
         scene["shelf_y"] = (z["scene.shelf_y"] if "scene.shelf_y" in z.files else
                             no_shelves(len(scene["obj_type"])))
         dynamic = {k: z[f"dyn.{k}"] for k in _DYNAMIC}
-        rest = {k: z[k] for k in ("action", "target", "success", "subgoal", "monitor",
-                                  "map_new", "map_offsets")}
+        if MONITOR_KEY not in z.files and "monitor" in z.files:
+            raise ValueError(f"{path}: its monitor labels are of the old kind (the current "
+                             f"subgoal's action, before 2026-12-15); re-collect the dataset "
+                             f"with `escape alfred collect`")
+        rest = {k: z[k] for k in ("action", "target", "success", "subgoal", "map_new",
+                                  "map_offsets")}
+        rest["monitor"] = z[MONITOR_KEY]
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
         raise ValueError(f"{path}: not a readable trajectory record ({e})") from None
     return Record(meta=meta, scene=scene, dynamic=dynamic, **rest)

@@ -54,13 +54,15 @@ def test_map_label_accumulates():
 
 
 def test_monitor_label():
+    """Manipulable classes within range, whatever the subgoal: what the monitor must see while
+    the agent walks (the old label was all False then)."""
     env = Env(CFG)
     st, _, o = kitchen_state(xz=(0.75, 2.0), yaw=0, horizon=30)
     st, fr = env.reset(st)
-    lab = np.asarray(monitor_label(st, fr.instance, jnp.int32(A.PICKUP), CFG))
+    lab = np.asarray(monitor_label(st, fr.instance, CFG))
     assert lab[cat.CLASS_ID["Apple"]] and lab[cat.CLASS_ID["Knife"]]
-    assert not lab[cat.CLASS_ID["CounterTop"]] and not lab[cat.CLASS_ID["DeskLamp"]]
-    put = np.asarray(monitor_label(st, fr.instance, jnp.int32(A.PUT), CFG))
-    assert not put.any()                                   # nothing in hand
-    nav = np.asarray(monitor_label(st, fr.instance, jnp.int32(A.MOVE), CFG))
-    assert not nav.any()
+    assert lab[cat.CLASS_ID["CounterTop"]]            # a receptacle in range is manipulable
+    assert not lab[cat.CLASS_ID["DeskLamp"]] and not lab[cat.CLASS_ID["Floor"]]
+    far = st.replace(agent_xz=st.agent_xz - jnp.array([0.0, 2.0]))  # the same view, 2 m back
+    st2, fr2 = env.reset(far)
+    assert not np.asarray(monitor_label(st2, fr2.instance, CFG))[cat.CLASS_ID["Apple"]]

@@ -67,6 +67,18 @@ def test_a_record_written_before_shelves_reads_without_them(tmp_path, recorded):
     assert (old.scene["shelf_y"] == NO_SHELF).all()
 
 
+def test_a_record_with_the_old_monitor_labels_is_refused(tmp_path, recorded):
+    """Labels of the current subgoal's action (before 2026-12-15) mean something else: such a
+    dataset must be re-collected, not trained on."""
+    _, rec, _ = recorded
+    write_records(tmp_path, [rec])
+    z = dict(np.load(tmp_path / "000000.npz"))
+    z["monitor"] = z.pop("manipulable")
+    np.savez(tmp_path / "old.npz", **z)
+    with pytest.raises(ValueError, match="old kind.*re-collect"):
+        read_record(tmp_path / "old.npz")
+
+
 def test_window_labels_count_from_the_window_start(tmp_path, recorded):
     from escape_jax.train.dataset import batched_renderer, window_labeller
 
