@@ -88,9 +88,8 @@ def parse_many(texts: Sequence[str], steps: Sequence[Sequence[str] | None] | Non
         for i in rows:
             _check(b, texts[i], steps[i])
         values, probs = b.predict([texts[i] for i in rows], [steps[i] for i in rows])
-        memory = getattr(b, "memory", None) if mode == "goal" else None
-        seen = (memory.matches(b.encode([texts[i] for i in rows], [None] * len(rows)))
-                if memory is not None else np.zeros(len(rows), np.int64))
+        seen = (b.remembered([texts[i] for i in rows]) if mode == "goal"
+                else np.zeros(len(rows), np.int64))
         for i, v, p, n in zip(rows, values, probs, seen):
             sliced = v["object_sliced"] == "1"
             subgoals = expand(v["task_type"], v["object_target"], v["parent_target"],

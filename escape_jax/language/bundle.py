@@ -48,6 +48,10 @@ class _Predictor:
     def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         raise NotImplementedError
 
+    def remembered(self, goals: Sequence[str]) -> np.ndarray:
+        """How many training goals each goal's words equal, where a goal memory is used (B,)."""
+        return np.zeros(len(goals), np.int64)
+
     def encode(self, goals: Sequence[str], steps: Sequence[Sequence[str] | None]) -> np.ndarray:
         """Token ids (B, L), L the longest padded length in the batch."""
         rows = [self.tokenizer.encode_episode(g, s, self.max_len)
@@ -171,12 +175,17 @@ class Ensemble(_Predictor):
         space = self.space
         return jax.jit(lambda logp: constrained_decode(space, logp))
 
+    def remembered(self, goals: Sequence[str]) -> np.ndarray:
+        if self.memory is None:
+            return super().remembered(goals)
+        return self.memory.matches(self.encode(goals, [None] * len(goals)))
+
     def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        ids = jnp.asarray(ids)
-        logps = [m._logp(m.params, ids) for m in self.members]
+        dev = jnp.asarray(ids)
+        logps = [m._logp(m.params, dev) for m in self.members]
         mean = {f: sum(lp[f] for lp in logps) / len(logps) for f in FIELDS}
         if self.memory is not None:
-            prior, _ = self.memory.prior(np.asarray(ids))
+            prior = self.memory.prior(np.asarray(ids))
             mean = {f: mean[f] + prior[f] for f in FIELDS}
         idx, score = self._decode(mean)
         return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)

@@ -58,22 +58,19 @@ class GoalMemory:
     weight: float = WEIGHT
     floor: float = FLOOR
 
-    def prior(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    def prior(self, ids: np.ndarray) -> dict[str, np.ndarray]:
         """For a batch of goal-only token ids (B, L): the log-prior per field (B, n_field),
-        already scaled by `weight` and zero on rows no training goal matches, and which rows
-        matched (B,) bool."""
+        already scaled by `weight`, zero on rows no training goal matches (`matches`)."""
         ids = np.asarray(ids)
         out = {f: np.zeros((len(ids), n), np.float32) for f, n in zip(FIELDS, self.sizes)}
-        hit = np.zeros(len(ids), bool)
         for i, row in enumerate(ids):
             labels = self.table.get(_key(row))
             if labels is None:
                 continue
-            hit[i] = True
             for j, f in enumerate(FIELDS):
                 freq = np.bincount(labels[:, j], minlength=self.sizes[j]) / len(labels)
                 out[f][i] = self.weight * np.log(freq + self.floor)
-        return out, hit
+        return out
 
     def matches(self, ids: np.ndarray) -> np.ndarray:
         """How many training goals each row of goal-only token ids (B, L) equals (B,)."""

@@ -93,17 +93,22 @@ def pixel_counts(instance: jax.Array, n: int) -> jax.Array:
                                num_segments=n + 1)[1:]
 
 
+def interactable_now(state: WorldState) -> jax.Array:
+    """bool[n]: objects an interaction may target (interactable type, active, not held)."""
+    n = state.obj_active.shape[0]
+    ok = _tables()["interactable"][state.scene.obj_type] & state.obj_active
+    return ok & (jnp.arange(n) != state.held)
+
+
 def resolve_mask(state: WorldState, mask: jax.Array, instance: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(target index, found): the top-IoU interactable instance under `mask`, held object excluded."""
-    tb = _tables()
     n = state.obj_active.shape[0]
     ids = instance.reshape(-1) + 1                        # -1 (nothing) -> bucket 0
     m = mask.reshape(-1).astype(jnp.float32)
     inter = jax.ops.segment_sum(m, ids, num_segments=n + 1)[1:]
     area = pixel_counts(instance, n).astype(jnp.float32)
     iou = inter / jnp.maximum(area + m.sum() - inter, 1.0)
-    ok = (inter > 0) & tb["interactable"][state.scene.obj_type] & state.obj_active
-    ok = ok & (jnp.arange(n) != state.held)
+    ok = (inter > 0) & interactable_now(state)
     score = jnp.where(ok, iou, -1.0)
     return jnp.argmax(score).astype(jnp.int32), jnp.any(ok)
 

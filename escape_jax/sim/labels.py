@@ -59,21 +59,16 @@ def monitor_label(state: WorldState, instance: jax.Array, cfg: SimConfig,
                   max_objects: int = 16) -> jax.Array:
     """bool[87]: classes with a visible instance that is manipulable within operational range.
 
-    Each of the `max_objects` largest objects in view is resolved under its own true mask as an
-    interaction would resolve it (the top-IoU interactable instance, held object excluded) and
-    must be that object and within the visibility distance (a smaller one is too far or too
-    small to matter in practice).
+    Each of the `max_objects` largest objects in view must be one an interaction may target
+    (`actions.interactable_now`: its true mask would resolve to it) and within the visibility
+    distance (a smaller one is too far or too small to matter in practice).
     """
     n = state.obj_active.shape[0]
     counts = act.pixel_counts(instance, n)
     k = min(max_objects, n)
     top_counts, cand = jax.lax.top_k(counts, k)
 
-    def manipulable(o):
-        tgt, found = act.resolve_mask(state, instance == o, instance)
-        near = act.object_distance(state, tgt, cfg.camera_height) <= cfg.visibility_distance
-        return found & near & (tgt == o)
-
-    ok = jax.vmap(manipulable)(cand) & (top_counts > 0)
+    near = jax.vmap(lambda o: act.object_distance(state, o, cfg.camera_height))(cand)
+    ok = act.interactable_now(state)[cand] & (near <= cfg.visibility_distance) & (top_counts > 0)
     cls = jnp.asarray(cat.type_tables()["class_of"])[state.scene.obj_type[cand]]
     return jnp.zeros(cat.NUM_CLASSES, bool).at[cls].max(ok)

@@ -5,8 +5,9 @@ or, as extra data, record the expert planner's solutions of procedural episodes
 
 Each low action becomes a step (action, target object, current subgoal); the current subgoal of
 a step is the next interaction of its high-level subgoal (action and target class). The
-monitor label is every class manipulable within range (`sim.labels.monitor_label`). Trajectories whose replay ends before its last action (ten
-failures) are still recorded up to that point; the metadata says how far they got.
+monitor label is every class manipulable within range (`sim.labels.monitor_label`).
+Trajectories whose replay ends before its last action (ten failures) are still recorded up to
+that point; the metadata says how far they got.
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from escape_jax.sim import labels as lab
 from escape_jax.sim.state import Scene, WorldState, no_shelves
 
 MONITOR_KEY = "manipulable"  # the file key of the monitor labels (sim.labels.monitor_label)
+_ARRAYS = ("action", "target", "success", "subgoal", "map_new", "map_offsets")  # + MONITOR_KEY
 
 _DYNAMIC = [f.name for f in dataclasses.fields(WorldState) if f.name != "scene"]
 _SCENE = [f.name for f in dataclasses.fields(Scene)]
@@ -134,9 +135,7 @@ def write_records(root: str | Path, records, total: int | None = None) -> Path:
             name = f"{i:06d}.npz"
             arrays = {f"scene.{k}": v for k, v in rec.scene.items()}
             arrays.update({f"dyn.{k}": v for k, v in rec.dynamic.items()})
-            for k in ("action", "target", "success", "subgoal", "map_new", "map_offsets"):
-                arrays[k] = getattr(rec, k)
-            arrays[MONITOR_KEY] = rec.monitor
+            arrays.update({k: getattr(rec, k) for k in _ARRAYS}, **{MONITOR_KEY: rec.monitor})
             np.savez_compressed(root / name, meta=np.asarray(json.dumps(rec.meta)), **arrays)
             idx.write(json.dumps({"file": name, "length": rec.length, **rec.meta}) + "\n")
             idx.flush()  # an interrupted writer leaves a consistent index
@@ -155,15 +154,15 @@ def read_record(path: str | Path) -> Record:
         scene["shelf_y"] = (z["scene.shelf_y"] if "scene.shelf_y" in z.files else
                             no_shelves(len(scene["obj_type"])))
         dynamic = {k: z[f"dyn.{k}"] for k in _DYNAMIC}
-        if MONITOR_KEY not in z.files and "monitor" in z.files:
-            raise ValueError(f"{path}: its monitor labels are of the old kind (the current "
-                             f"subgoal's action, before 2026-12-15); re-collect the dataset "
-                             f"with `escape alfred collect`")
-        rest = {k: z[k] for k in ("action", "target", "success", "subgoal", "map_new",
-                                  "map_offsets")}
-        rest["monitor"] = z[MONITOR_KEY]
+        old_labels = MONITOR_KEY not in z.files and "monitor" in z.files
+        rest = {} if old_labels else {k: z[k] for k in _ARRAYS + (MONITOR_KEY,)}
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
         raise ValueError(f"{path}: not a readable trajectory record ({e})") from None
+    if old_labels:
+        raise ValueError(f"{path}: its monitor labels are of the old kind (the current "
+                         f"subgoal's action, before 2026-12-15); re-collect the dataset with "
+                         f"`escape alfred collect`")
+    rest["monitor"] = rest.pop(MONITOR_KEY)
     return Record(meta=meta, scene=scene, dynamic=dynamic, **rest)
 
 

@@ -26,7 +26,8 @@ def test_prior_only_where_a_training_goal_matches(parts):
     base, eps, mem = parts
     e = eps[0]
     variant = "  " + e.goal.upper().rstrip(".") + " !"  # case and punctuation carry no meaning
-    prior, hit = mem.prior(ids_of(base, e.goal, variant, "Put the zebra on the moon."))
+    ids = ids_of(base, e.goal, variant, "Put the zebra on the moon.")
+    prior, hit = mem.prior(ids), mem.matches(ids) > 0
     assert hit.tolist() == [True, True, False]
     truth = base.space.encode(field_values(e.task_type, e.pddl_params))
     same = [x for x in eps if base.tokenizer.tokens(x.goal) == base.tokenizer.tokens(e.goal)]
@@ -44,7 +45,7 @@ def test_file_round_trip_and_clear_errors(parts, tmp_path):
     mem.save(tmp_path)
     back = memory.load(tmp_path, base.tokenizer, base.space)
     ids = ids_of(base, *(e.goal for e in eps[:20]))
-    (p1, h1), (p2, h2) = mem.prior(ids), back.prior(ids)
+    (p1, h1), (p2, h2) = [(m.prior(ids), m.matches(ids) > 0) for m in (mem, back)]
     assert h1.all() and np.array_equal(h1, h2)
     assert all(np.array_equal(p1[f], p2[f]) for f in FIELDS)
     other = Tokenizer(base.tokenizer.vocab + ("zzzz",), base.tokenizer.counts + (1,))
