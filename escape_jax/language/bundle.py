@@ -73,8 +73,8 @@ class _Predictor:
         values: list[dict[str, str] | None] = [None] * len(goals)
         probs = np.zeros(len(goals), np.float64)
         by_len: dict[int, list[int]] = {}
-        for i, r in enumerate(ids_all):  # padding is masked: coarser buckets, fewer compiles
-            by_len.setdefault(_bucket(len(r), self.max_len), []).append(i)
+        for i, r in enumerate(ids_all):  # padding is masked: few buckets, few compiles
+            by_len.setdefault(_bucket(int(np.count_nonzero(r)), self.max_len), []).append(i)
         for length, members in sorted(by_len.items()):
             rows = min(batch_size, max(8, 1 << (len(members) - 1).bit_length()))
             for k in range(0, len(members), rows):
@@ -82,7 +82,8 @@ class _Predictor:
                 ids = np.zeros((rows, length), np.int32)
                 ids[:, 0] = 2  # unused rows: a lone <goal>
                 for j, i in enumerate(chunk):
-                    ids[j, :len(ids_all[i])] = ids_all[i]
+                    row = ids_all[i][:length]
+                    ids[j, :len(row)] = row
                 idx, score = self.predict_ids(ids)
                 for j, i in enumerate(chunk):
                     values[i] = {f: self.space.values[f][int(idx[f][j])] for f in FIELDS}
@@ -192,8 +193,10 @@ class Ensemble(_Predictor):
 
 
 def _bucket(n: int, max_len: int) -> int:
-    """Prediction lengths: 32, 64, 128, ... capped at max_len."""
-    b = 32
+    """Prediction lengths: 16 (a goal is 10.3 tokens on average), 32, 64, 128, ... capped at
+    max_len; `n` is the text's real length (padding is masked, so the bucket changes the cost,
+    not the result)."""
+    b = 16
     while b < n:
         b *= 2
     return min(b, max_len)

@@ -83,15 +83,18 @@ class Block(nn.Module):
 
 
 class Parser(nn.Module):
-    """ids (B, L) int32 -> {field: logits (B, n_field)}; with `mlm=True` the encoder alone and
-    a vocabulary classifier per token instead (masked-word pretraining, pretrain.py), whose
-    encoder parameters carry the same names as the parser's."""
+    """ids (B, L) int32 -> {field: logits (B, n_field)}; with `mlm_positions` (K,) flat
+    indices into B*L, the encoder alone and a vocabulary classifier at those tokens instead,
+    (K, vocab) logits (masked-word pretraining, pretrain.py: scoring only the hidden words
+    keeps the 1,529-way classifier off the ~85% of tokens that carry no target). The encoder's
+    parameters carry the same names in both uses."""
 
     cfg: ParserConfig
 
     @nn.compact
-    def __call__(self, ids, train: bool = False, mlm: bool = False):
+    def __call__(self, ids, train: bool = False, mlm_positions=None):
         c = self.cfg
+        mlm = mlm_positions is not None
         if not c.field_sizes and not mlm:
             raise ValueError("ParserConfig.field_sizes is empty: build it from a LabelSpace")
         valid = ids != PAD_ID
@@ -110,7 +113,7 @@ class Parser(nn.Module):
             x = Block(c)(x, attn_mask, train)
         x = nn.LayerNorm()(x)
         if mlm:
-            return nn.Dense(c.vocab_size, name="mlm_out")(x)
+            return nn.Dense(c.vocab_size, name="mlm_out")(x.reshape(-1, c.d_model)[mlm_positions])
         n_fields = len(c.field_sizes)
         queries = self.param("queries", nn.initializers.normal(0.02), (n_fields, c.d_model))
         q = jnp.broadcast_to(queries[None], (ids.shape[0], n_fields, c.d_model))

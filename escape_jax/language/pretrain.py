@@ -5,8 +5,8 @@ in-domain analogue. Every goal and every step-by-step sentence of the train spli
 input "<goal> sentence" (the step sentences are ~7x the text a goal-only parser sees, and they
 name the objects and receptacles in many contexts); `mask_rate` of its words are hidden (80%
 replaced by <unk>, 10% by a random word, 10% kept, as BERT does) and the encoder learns to
-restore them through a vocabulary classifier per token (`Parser(mlm=True)`). The parser is then
-fine-tuned from these encoder parameters (`train.TrainConfig.pretrain_epochs`).
+restore them through a vocabulary classifier at the hidden tokens (`Parser(...,
+mlm_positions=...)`). The parser is then fine-tuned from these encoder parameters (`train.TrainConfig.pretrain_epochs`).
 """
 
 from __future__ import annotations
@@ -42,9 +42,25 @@ def mask_tokens(ids: np.ndarray, rate: float, vocab_size: int, rng: np.random.Ge
     return inputs.astype(np.int32), ids.astype(np.int32), chosen.astype(np.float32)
 
 
+def targets_at(targets: np.ndarray, weights: np.ndarray, rate: float):
+    """(positions, targets, weights), each (K,), of the tokens with weight > 0 (flat indices
+    into the batch), the spare slots pointing at token 0 with weight 0. K depends only on the
+    batch's shape, so each length bucket compiles one step: the mean count of hidden words
+    plus six standard deviations, rounded up to 64; a batch with more (never seen) takes
+    every position."""
+    pos = np.flatnonzero(weights)
+    n = weights.size
+    k = min(n, -(-int(n * rate + 6 * np.sqrt(n * rate * (1 - rate)) + 1) // 64) * 64)
+    k = n if len(pos) > k else k
+    out = (np.zeros(k, np.int32), np.zeros(k, np.int32), np.zeros(k, np.float32))
+    for o, v in zip(out, (pos, targets.reshape(-1)[pos], weights.reshape(-1)[pos])):
+        o[:len(pos)] = v
+    return out
+
+
 def mlm_loss_fn(model: Parser):
-    def loss(params, inputs, targets, weights, key):
-        logits = model.apply({"params": params}, inputs, train=True, mlm=True,
+    def loss(params, inputs, positions, targets, weights, key):
+        logits = model.apply({"params": params}, inputs, train=True, mlm_positions=positions,
                              rngs={"dropout": key})
         ce = optax.softmax_cross_entropy_with_integer_labels(logits, targets)
         return jnp.sum(ce * weights) / jnp.maximum(jnp.sum(weights), 1.0)
@@ -60,7 +76,7 @@ def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, b
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(seed + 10_000)   # apart from the fine-tuning run's streams
     key, init_key = jax.random.split(key)
-    params = jax.jit(lambda k, x: model.init(k, x, mlm=True))(
+    params = jax.jit(lambda k, x: model.init(k, x, mlm_positions=jnp.zeros(1, jnp.int32)))(
         init_key, jnp.zeros((1, 32), jnp.int32))["params"]
     dummy = [np.zeros(1, np.int32)] * len(examples)
     steps_per_epoch = sum(-(-n // batch_size) for n in
@@ -70,8 +86,8 @@ def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, b
     loss_fn = mlm_loss_fn(model)
 
     @jax.jit
-    def step(params, opt_state, inputs, targets, weights, key):
-        l, g = jax.value_and_grad(loss_fn)(params, inputs, targets, weights, key)
+    def step(params, opt_state, inputs, positions, targets, weights, key):
+        l, g = jax.value_and_grad(loss_fn)(params, inputs, positions, targets, weights, key)
         upd, opt_state = tx.update(g, opt_state, params)
         return optax.apply_updates(params, upd), opt_state, l
 
@@ -83,8 +99,10 @@ def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, b
             inputs, targets, weights = mask_tokens(ids, mask_rate, model_cfg.vocab_size, rng)
             weights = weights * w[:, None]           # padded rows carry no target
             key, sub = jax.random.split(key)
-            params, opt_state, l = step(params, opt_state, inputs, targets, weights, sub)
-            ls.append(float(l)), ns.append(float(weights.sum()))
+            params, opt_state, l = step(params, opt_state, inputs,
+                                        *targets_at(targets, weights, mask_rate), sub)
+            ls.append(l), ns.append(float(weights.sum()))
+        ls = np.asarray(jnp.stack(ls))
         rec = {"epoch": epoch + 1, "mlm_loss": float(np.dot(ls, ns) / max(sum(ns), 1.0))}
         history.append(rec)
         if log:

@@ -1,17 +1,20 @@
 """Training the instruction parser from scratch on ALFRED's train annotations (CPU, minutes).
 
 Every (trajectory, annotation) episode gives two examples, the goal alone and the goal with its
-step-by-step instructions, so one model serves both input modes. Examples are bucketed by
-padded length (multiples of 32) so that goal-only batches stay short; a batch is padded with
-zero-weight rows to a fixed size, so there is one compiled step per length bucket. The same
-seed gives the same batches, the same dropout and the same params. `pretrain_epochs` first
-pretrains the encoder on the split's own sentences (pretrain.py; measured, not in the shipped
-recipe: docs/language.md).
+step-by-step instructions, so one model serves both input modes. Examples are cut to their
+length bucket (`bucket_length`: multiples of 8 up to 32 tokens, of 32 beyond; padding is
+masked, so this changes the cost, not the model: a goal is 10.3 tokens on average) and
+batched within a bucket; a batch is padded with zero-weight rows to a fixed size, so there is
+one compiled step per bucket. Losses stay on the device until the epoch ends (no host round
+trip per step). The same seed gives the same batches, the same dropout and the same params.
+`pretrain_epochs` first pretrains the encoder on the split's own sentences (pretrain.py; the
+goal specialists of the shipped recipe use it: docs/language.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from pathlib import Path
 from typing import Callable, Sequence
@@ -71,15 +74,27 @@ class TrainConfig:
             raise ValueError("pretrain_epochs must be >= 0 and mask_rate in (0, 1)")
 
 
+def bucket_length(n: int) -> int:
+    """The padded length a training row of n tokens is cut to: fine buckets for the many short
+    goals and sentences, coarse ones for goal+steps texts (each bucket compiles a step, ~10 s;
+    finer ones there would save less compute than they cost to compile)."""
+    return -(-n // 8) * 8 if n <= 32 else -(-n // 32) * 32
+
+
+def trim(ids: np.ndarray) -> np.ndarray:
+    """`ids` (padded by the tokenizer to a multiple of 32) cut to its bucket_length."""
+    return ids[:bucket_length(max(int(np.count_nonzero(ids)), 1))]
+
+
 def make_examples(eps, tokenizer, space, max_len: int, modes=MODES):
-    """(ids (L,), label indices (n_fields,)) per episode and mode."""
+    """(ids (bucket length,), label indices (n_fields,)) per episode and mode."""
     xs, ys = [], []
     for e in eps:
         lab = space.encode(field_values(e.task_type, e.pddl_params))
         y = np.array([lab[f] for f in FIELDS], np.int32)
         for m in modes:
-            xs.append(tokenizer.encode_episode(e.goal, e.steps if m == "goal+steps" else None,
-                                               max_len))
+            xs.append(trim(tokenizer.encode_episode(
+                e.goal, e.steps if m == "goal+steps" else None, max_len)))
             ys.append(y)
     return xs, ys
 
@@ -132,6 +147,29 @@ def _loss_fn(model, smoothing, sizes):
     return loss
 
 
+def _optimiser_config(cfg: TrainConfig) -> TrainConfig:
+    """`cfg` with the fields the optimiser and loss do not read reset, so that runs differing
+    only in seed share one compiled step (`_train_step`)."""
+    return TrainConfig(learning_rate=cfg.learning_rate, warmup_steps=cfg.warmup_steps,
+                       weight_decay=cfg.weight_decay, label_smoothing=cfg.label_smoothing)
+
+
+@functools.lru_cache(maxsize=4)
+def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
+    """(optimiser, jitted step) for these configs. Memoised: the recipe's six goal specialists
+    differ only in seed and reuse one step's compilations (~12 s per length bucket on 2
+    cores) instead of compiling their own."""
+    model, tx = Parser(model_cfg), make_tx(cfg, total_steps)
+    loss = _loss_fn(model, cfg.label_smoothing, model_cfg.field_sizes)
+
+    @jax.jit
+    def step(params, opt_state, ids, y, w, key):
+        (l, acc), g = jax.value_and_grad(loss, has_aux=True)(params, ids, y, w, key)
+        upd, opt_state = tx.update(g, opt_state, params)
+        return optax.apply_updates(params, upd), opt_state, l, acc
+    return tx, step
+
+
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
           data: str | Path | None = None, out_dir: str | Path | None = None,
           log: Callable[[str], None] | None = print,
@@ -168,15 +206,8 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
         params = with_encoder(params, encoder)
     steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
                           np.unique([len(x) for x in xs], return_counts=True)[1])
-    tx = make_tx(cfg, steps_per_epoch * cfg.epochs)
+    tx, step = _train_step(model_cfg, _optimiser_config(cfg), steps_per_epoch * cfg.epochs)
     opt_state = jax.jit(tx.init)(params)
-    loss = _loss_fn(model, cfg.label_smoothing, model_cfg.field_sizes)
-
-    @jax.jit
-    def step(params, opt_state, ids, y, w, key):
-        (l, acc), g = jax.value_and_grad(loss, has_aux=True)(params, ids, y, w, key)
-        upd, opt_state = tx.update(g, opt_state, params)
-        return optax.apply_updates(params, upd), opt_state, l, acc
 
     rng = np.random.default_rng(cfg.seed)
     history = []
@@ -185,8 +216,8 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
         for ids, y, w in _batches(xs, ys, cfg.batch_size, rng):
             key, sub = jax.random.split(key)
             params, opt_state, l, acc = step(params, opt_state, ids, y, w, sub)
-            ls.append(float(l)), accs.append(float(acc)), ns.append(float(w.sum()))
-        ns = np.array(ns)
+            ls.append(l), accs.append(acc), ns.append(float(w.sum()))
+        ns, ls, accs = np.array(ns), np.asarray(jnp.stack(ls)), np.asarray(jnp.stack(accs))
         rec = {"epoch": epoch + 1, "loss": float(np.dot(ls, ns) / ns.sum()),
                "train_exact": float(np.dot(accs, ns) / ns.sum()), "seconds": time.time() - te}
         history.append(rec)
@@ -224,7 +255,8 @@ def _vocabulary(cfg: TrainConfig, model_cfg: ParserConfig, eps, texts):
 
 
 def _pretrain(cfg: TrainConfig, model_cfg: ParserConfig, texts, tokenizer, log):
-    return pretrain(sentence_examples(texts, tokenizer, model_cfg.max_len), model_cfg,
+    examples = [trim(x) for x in sentence_examples(texts, tokenizer, model_cfg.max_len)]
+    return pretrain(examples, model_cfg,
                     cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n),
                     cfg.mask_rate, cfg.pretraining_seed, _batches, log)
 
@@ -280,6 +312,22 @@ def _pretraining_key(cfg: TrainConfig, model_cfg: ParserConfig) -> tuple:
             cfg.learning_rate, cfg.warmup_steps, cfg.weight_decay, cfg.min_count, cfg.limit)
 
 
+def _run_stages(stages, out_dir: Path, data, seed: int, encoders: dict) -> ParserBundle:
+    """One recipe entry's stages (each continues from the last); `encoders` holds the
+    pretrainings already run, by `_pretraining_key`."""
+    bundle = None
+    for cfg, model_cfg in stages:
+        cfg = _for_run(cfg, seed)
+        encoder = None
+        if cfg.pretrain_epochs:
+            key = _pretraining_key(cfg, model_cfg)
+            if key not in encoders:
+                encoders[key] = pretrain_encoder(cfg, model_cfg, data)[0]
+            encoder = encoders[key]
+        bundle = train(cfg, model_cfg, data=data, out_dir=out_dir, init=bundle, encoder=encoder)
+    return bundle
+
+
 def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
               only: Sequence[str] | None = None) -> int:
     """`escape train parser --out DIR [--data PATH] [--seed S] [--only NAME ...]`: retrains
@@ -292,25 +340,16 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
     if unknown:
         raise ValueError(f"unknown parser(s) {unknown}; the recipe has {sorted(recipe)}")
     encoders: dict = {}
-    for sub, stages in recipe.items():
-        if only and sub not in only:
-            continue
-        bundle = None
-        for cfg, model_cfg in stages:
-            cfg = _for_run(cfg, seed)
-            encoder = None
-            if cfg.pretrain_epochs:
-                key = _pretraining_key(cfg, model_cfg)
-                if key not in encoders:
-                    encoders[key] = pretrain_encoder(cfg, model_cfg, data)[0]
-                encoder = encoders[key]
-            bundle = train(cfg, model_cfg, data=data, out_dir=Path(out_dir) / sub, init=bundle,
-                           encoder=encoder)
-        print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params)")
+    t0 = time.time()
+    for sub in (s for s in recipe if not only or s in only):
+        bundle = _run_stages(recipe[sub], Path(out_dir) / sub, data, seed, encoders)
+        print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params; "
+              f"{time.time() - t0:.0f} s since the start)")
     if (Path(out_dir) / META_FILE).is_file():  # (re)written for the goal-mode folders now there
         base = load(out_dir)
         max_len = min(load(f).config.max_len for f in folder_for("goal", out_dir))
         path = memory.from_episodes(_corpus(TrainConfig(), data)[0], base.tokenizer,
                                     base.space, max_len).save(out_dir)
         print(f"saved the goal memory to {path}")
+    print(f"trained in {time.time() - t0:.0f} s")
     return 0

@@ -71,3 +71,33 @@ def test_with_encoder_refuses_mismatched_trees():
         with_encoder(params, {"Embed_0": {"embedding": np.ones((6, 4))}})
     with pytest.raises(ValueError, match="pretrain_epochs"):
         TrainConfig(pretrain_epochs=-1)
+
+
+def test_the_masked_word_loss_scores_only_the_hidden_words_and_equals_the_full_one():
+    """Gathering the hidden tokens before the vocabulary classifier changes the cost only."""
+    import jax.numpy as jnp
+    import optax
+
+    from escape_jax.language.parser import Parser
+    from escape_jax.language.pretrain import mlm_loss_fn, targets_at
+
+    cfg = ParserConfig.tiny(vocab_size=40)
+    rng = np.random.default_rng(0)
+    ids = rng.integers(STEP_ID + 1, 40, (4, 8))
+    ids[:, 0], ids[2, 5:] = 2, 0
+    inputs, targets, w = mask_tokens(ids, 0.3, 40, rng)
+    pos, tgt, wk = targets_at(targets, w, 0.3)
+    assert len(pos) == 32 and wk.sum() == w.sum() > 0          # min(batch, 64-multiple)
+    assert len(targets_at(np.zeros((64, 32)), np.ones((64, 32)), 0.15)[0]) == 64 * 32
+    assert len(targets_at(np.zeros((64, 32)), np.zeros((64, 32)), 0.15)[0]) == 448
+    assert np.array_equal(tgt[:int(wk.sum())], ids.reshape(-1)[w.reshape(-1) > 0])
+    model = Parser(cfg)
+    params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 8), jnp.int32),
+                        mlm_positions=jnp.zeros(1, jnp.int32))["params"]
+    key = jax.random.PRNGKey(1)
+    gathered = mlm_loss_fn(model)(params, inputs, pos, tgt, wk, key)
+    every = model.apply({"params": params}, inputs, train=True, rngs={"dropout": key},
+                        mlm_positions=jnp.arange(ids.size))          # all tokens scored
+    ce = optax.softmax_cross_entropy_with_integer_labels(every, targets.reshape(-1))
+    full = np.sum(np.asarray(ce) * w.reshape(-1)) / w.sum()
+    np.testing.assert_allclose(float(gathered), full, rtol=1e-5)

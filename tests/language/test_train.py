@@ -98,3 +98,21 @@ def test_the_recipe_describes_the_shipped_parsers_and_shares_one_pretraining():
             if s[-1][0].pretrain_epochs}
     assert len({keys[f"goal_{k}"] for k in range(2, 6)}) == 1          # one 6-epoch run
     assert len({keys["goal"], keys["goal_1"], keys["goal_2"]}) == 3
+
+
+def test_training_rows_are_cut_to_their_bucket_without_changing_the_model(trained):
+    """Padding is masked: a goal cut to its 8-token bucket gets the logits it gets at the
+    tokenizer's 32, so the fine buckets make training cheaper, not different."""
+    from escape_jax.language.parser import Parser
+    from escape_jax.language.train import bucket_length, trim
+
+    assert [bucket_length(n) for n in (1, 8, 9, 32, 33, 64, 65, 192)] == \
+        [8, 8, 16, 32, 64, 64, 96, 192]
+    row = trained.tokenizer.encode_episode("Put a washed apple in the fridge.", None, 64)
+    cut = trim(row)
+    assert len(row) == 32 and len(cut) == 8 and np.array_equal(cut, row[:8])
+    model = Parser(trained.config)
+    full = model.apply({"params": trained.params}, row[None])
+    short = model.apply({"params": trained.params}, cut[None])
+    for f in full:
+        np.testing.assert_allclose(full[f], short[f], rtol=1e-4, atol=1e-5)
