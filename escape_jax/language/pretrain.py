@@ -6,7 +6,8 @@ input "<goal> sentence" (the step sentences are ~7x the text a goal-only parser 
 name the objects and receptacles in many contexts); `mask_rate` of its words are hidden (80%
 replaced by <unk>, 10% by a random word, 10% kept, as BERT does) and the encoder learns to
 restore them through a vocabulary classifier at the hidden tokens (`Parser(...,
-mlm_positions=...)`). The parser is then fine-tuned from these encoder parameters (`train.TrainConfig.pretrain_epochs`).
+mlm_positions=...)`). The parser is then fine-tuned from these encoder parameters
+(`train.TrainConfig.pretrain_epochs`).
 """
 
 from __future__ import annotations
