@@ -1,6 +1,20 @@
-"""Fixtures shared across the test packages."""
+"""Fixtures shared across the test packages, and the suite's XLA setting.
 
+The tests run tiny presets, so nearly all their time is XLA compiling; without XLA's
+optimisations it compiles 2-3x faster and the whole suite takes half the time (445 s against
+942 s on the 2-core machine; flax's own tests do the same). The setting is also put in the
+environment, for the tests that train in subprocesses. `ESCAPE_TEST_XLA_OPT=1` runs the
+suite with the optimisations on, as the CLI and the benchmarks always run.
+"""
+
+import os
+
+import jax
 import pytest
+
+if os.environ.get("ESCAPE_TEST_XLA_OPT") != "1":
+    os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
+    jax.config.update("jax_disable_most_optimizations", True)
 
 
 @pytest.fixture(scope="session")

@@ -68,12 +68,27 @@ def mlm_loss_fn(model: Parser):
     return loss
 
 
+def mlm_step(model: Parser, tx: optax.GradientTransformation):
+    """The jitted masked-word training step (params, opt_state, inputs, positions, targets,
+    weights, key) -> (params, opt_state, loss)."""
+    loss_fn = mlm_loss_fn(model)
+
+    @jax.jit
+    def step(params, opt_state, inputs, positions, targets, weights, key):
+        l, g = jax.value_and_grad(loss_fn)(params, inputs, positions, targets, weights, key)
+        upd, opt_state = tx.update(g, opt_state, params)
+        return optax.apply_updates(params, upd), opt_state, l
+    return step
+
+
 def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, batch_size: int,
-             make_tx: Callable[[int], optax.GradientTransformation], mask_rate: float,
-             seed: int, batches: Callable, log: Callable[[str], None] | None = print):
+             step_for: Callable[[int], tuple[optax.GradientTransformation, Callable]],
+             mask_rate: float, seed: int, batches: Callable,
+             log: Callable[[str], None] | None = print):
     """Encoder + MLM head params after `epochs` passes over `examples` (length-bucketed
-    batches from `batches(xs, ys, batch_size, rng)`; `make_tx(total_steps)` the optimiser).
-    Returns (params, history)."""
+    batches from `batches(xs, ys, batch_size, rng)`; `step_for(total_steps)` the optimiser and
+    its `mlm_step`, memoised by the caller so that pretrainings with one config share the
+    compiled step). Returns (params, history)."""
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(seed + 10_000)   # apart from the fine-tuning run's streams
     key, init_key = jax.random.split(key)
@@ -82,15 +97,8 @@ def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, b
     dummy = [np.zeros(1, np.int32)] * len(examples)
     steps_per_epoch = sum(-(-n // batch_size) for n in
                           np.unique([len(x) for x in examples], return_counts=True)[1])
-    tx = make_tx(steps_per_epoch * epochs)
+    tx, step = step_for(steps_per_epoch * epochs)
     opt_state = jax.jit(tx.init)(params)
-    loss_fn = mlm_loss_fn(model)
-
-    @jax.jit
-    def step(params, opt_state, inputs, positions, targets, weights, key):
-        l, g = jax.value_and_grad(loss_fn)(params, inputs, positions, targets, weights, key)
-        upd, opt_state = tx.update(g, opt_state, params)
-        return optax.apply_updates(params, upd), opt_state, l
 
     rng = np.random.default_rng([seed, 10_000])
     history = []

@@ -29,7 +29,7 @@ from escape_jax.language import memory
 from escape_jax.language.bundle import META_FILE, ParserBundle, folder_for, load
 from escape_jax.language.labels import FIELDS, build_label_space, field_values
 from escape_jax.language.parser import Parser, ParserConfig
-from escape_jax.language.pretrain import pretrain, sentence_examples, with_encoder
+from escape_jax.language.pretrain import mlm_step, pretrain, sentence_examples, with_encoder
 from escape_jax.language.tokenizer import build_tokenizer
 
 MODES = ("goal", "goal+steps")
@@ -154,7 +154,7 @@ def _optimiser_config(cfg: TrainConfig) -> TrainConfig:
                        weight_decay=cfg.weight_decay, label_smoothing=cfg.label_smoothing)
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=8)
 def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     """(optimiser, jitted step) for these configs. Memoised: the recipe's six goal specialists
     differ only in seed and reuse one step's compilations (~12 s per length bucket on 2
@@ -168,6 +168,14 @@ def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
         upd, opt_state = tx.update(g, opt_state, params)
         return optax.apply_updates(params, upd), opt_state, l, acc
     return tx, step
+
+
+@functools.lru_cache(maxsize=8)
+def _pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
+    """(optimiser, jitted masked-word step), memoised as `_train_step` is: the pretrainings of
+    `goal` and `goal_1` differ only in seed and share its compilations."""
+    tx = make_tx(cfg, total_steps)
+    return tx, mlm_step(Parser(model_cfg), tx)
 
 
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
@@ -257,7 +265,8 @@ def _vocabulary(cfg: TrainConfig, model_cfg: ParserConfig, eps, texts):
 def _pretrain(cfg: TrainConfig, model_cfg: ParserConfig, texts, tokenizer, log):
     examples = [trim(x) for x in sentence_examples(texts, tokenizer, model_cfg.max_len)]
     return pretrain(examples, model_cfg,
-                    cfg.pretrain_epochs, cfg.batch_size, lambda n: make_tx(cfg, n),
+                    cfg.pretrain_epochs, cfg.batch_size,
+                    functools.partial(_pretrain_step, model_cfg, _optimiser_config(cfg)),
                     cfg.mask_rate, cfg.pretraining_seed, _batches, log)
 
 

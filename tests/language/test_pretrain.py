@@ -12,9 +12,6 @@ from escape_jax.language.tokenizer import STEP_ID
 from escape_jax.language.train import TrainConfig, pretrain_encoder, train
 
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
-
 def same_params(a, b) -> bool:
     return all(np.array_equal(x, y) for x, y in zip(jax.tree_util.tree_leaves(a.params),
                                                     jax.tree_util.tree_leaves(b.params)))

@@ -18,11 +18,8 @@ def leaves(b):
     return [np.asarray(x) for x in jax.tree_util.tree_leaves(b.params)]
 
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
-
 @pytest.fixture(scope="module")
-def trained(fast_compile):
+def trained():
     return train(CFG, MODEL, log=None)
 
 
