@@ -2,7 +2,7 @@
 
 The tests run tiny presets, so nearly all their time is XLA compiling; without XLA's
 optimisations it compiles 2-3x faster and the whole suite takes half the time (445 s against
-942 s on the 2-core machine; flax's own tests do the same). The setting is also put in the
+942 s of pytest on the 2-core machine, 2026-12-17). The setting is also put in the
 environment, for the tests that train in subprocesses. `ESCAPE_TEST_XLA_OPT=1` runs the
 suite with the optimisations on, as the CLI and the benchmarks always run.
 """
