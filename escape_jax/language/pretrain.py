@@ -68,26 +68,13 @@ def mlm_loss_fn(model: Parser):
     return loss
 
 
-def mlm_step(model: Parser, tx: optax.GradientTransformation):
-    """The jitted masked-word training step (params, opt_state, inputs, positions, targets,
-    weights, key) -> (params, opt_state, loss)."""
-    loss_fn = mlm_loss_fn(model)
-
-    @jax.jit
-    def step(params, opt_state, inputs, positions, targets, weights, key):
-        l, g = jax.value_and_grad(loss_fn)(params, inputs, positions, targets, weights, key)
-        upd, opt_state = tx.update(g, opt_state, params)
-        return optax.apply_updates(params, upd), opt_state, l
-    return step
-
-
 def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, batch_size: int,
              step_for: Callable[[int], tuple[optax.GradientTransformation, Callable]],
              mask_rate: float, seed: int, batches: Callable,
              log: Callable[[str], None] | None = print):
     """Encoder + MLM head params after `epochs` passes over `examples` (length-bucketed
     batches from `batches(xs, ys, batch_size, rng)`; `step_for(total_steps)` the optimiser and
-    its `mlm_step`, memoised by the caller so that pretrainings with one config share the
+    the jitted step on `mlm_loss_fn`, memoised by the caller so that pretrainings with one config share the
     compiled step). Returns (params, history)."""
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(seed + 10_000)   # apart from the fine-tuning run's streams

@@ -29,7 +29,7 @@ from escape_jax.language import memory
 from escape_jax.language.bundle import META_FILE, ParserBundle, folder_for, load
 from escape_jax.language.labels import FIELDS, build_label_space, field_values
 from escape_jax.language.parser import Parser, ParserConfig
-from escape_jax.language.pretrain import mlm_step, pretrain, sentence_examples, with_encoder
+from escape_jax.language.pretrain import mlm_loss_fn, pretrain, sentence_examples, with_encoder
 from escape_jax.language.tokenizer import build_tokenizer
 
 MODES = ("goal", "goal+steps")
@@ -154,20 +154,25 @@ def _optimiser_config(cfg: TrainConfig) -> TrainConfig:
                        weight_decay=cfg.weight_decay, label_smoothing=cfg.label_smoothing)
 
 
+def _update_step(loss, tx: optax.GradientTransformation, has_aux: bool):
+    """The jitted step (params, opt_state, *batch) -> (params, opt_state, loss[, aux...]) of
+    one optimiser update on `loss(params, *batch)`."""
+    @jax.jit
+    def step(params, opt_state, *batch):
+        out, g = jax.value_and_grad(loss, has_aux=has_aux)(params, *batch)
+        upd, opt_state = tx.update(g, opt_state, params)
+        return (optax.apply_updates(params, upd), opt_state, *(out if has_aux else (out,)))
+    return step
+
+
 @functools.lru_cache(maxsize=8)
 def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     """(optimiser, jitted step) for these configs. Memoised: the recipe's six goal specialists
     differ only in seed and reuse one step's compilations (~12 s per length bucket on 2
     cores) instead of compiling their own."""
-    model, tx = Parser(model_cfg), make_tx(cfg, total_steps)
-    loss = _loss_fn(model, cfg.label_smoothing, model_cfg.field_sizes)
-
-    @jax.jit
-    def step(params, opt_state, ids, y, w, key):
-        (l, acc), g = jax.value_and_grad(loss, has_aux=True)(params, ids, y, w, key)
-        upd, opt_state = tx.update(g, opt_state, params)
-        return optax.apply_updates(params, upd), opt_state, l, acc
-    return tx, step
+    tx = make_tx(cfg, total_steps)
+    loss = _loss_fn(Parser(model_cfg), cfg.label_smoothing, model_cfg.field_sizes)
+    return tx, _update_step(loss, tx, has_aux=True)
 
 
 @functools.lru_cache(maxsize=8)
@@ -175,7 +180,7 @@ def _pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     """(optimiser, jitted masked-word step), memoised as `_train_step` is: the pretrainings of
     `goal` and `goal_1` differ only in seed and share its compilations."""
     tx = make_tx(cfg, total_steps)
-    return tx, mlm_step(Parser(model_cfg), tx)
+    return tx, _update_step(mlm_loss_fn(Parser(model_cfg)), tx, has_aux=False)
 
 
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
