@@ -40,8 +40,7 @@ def _ms_per_step(step, params, opt_state, batch, repeats: int) -> float:
 
 def steps(repeats: int) -> None:
     (cfg, fine_model), (goal_cfg, goal_model) = (T.shipped_recipe()[k][0] for k in (".", "goal"))
-    eps, texts = T._corpus(cfg, None)
-    _, _, fine_model = T._vocabulary(cfg, fine_model, eps, texts)
+    _, _, fine_model = T._vocabulary(cfg, fine_model, None)
     goal_model = dataclasses.replace(goal_model, vocab_size=fine_model.vocab_size,
                                      field_sizes=fine_model.field_sizes)
     rng, b = np.random.default_rng(0), cfg.batch_size

@@ -51,6 +51,7 @@ class TrainConfig:
     pretrain_epochs: int = 0       # masked-word pretraining of the encoder first (pretrain.py)
     mask_rate: float = 0.15
     pretrain_seed: int | None = None  # the pretraining's seed (None: `seed`)
+    ema_decay: float = 0.0  # > 0: the saved params are this exponential moving average
 
     @property
     def pretraining_seed(self) -> int:
@@ -72,6 +73,8 @@ class TrainConfig:
             raise ValueError("epochs and batch_size must be >= 1")
         if self.pretrain_epochs < 0 or not 0.0 < self.mask_rate < 1.0:
             raise ValueError("pretrain_epochs must be >= 0 and mask_rate in (0, 1)")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
 
 
 def bucket_length(n: int) -> int:
@@ -165,6 +168,14 @@ def _update_step(loss, tx: optax.GradientTransformation, has_aux: bool):
     return step
 
 
+@jax.jit
+def _ema_update(ema, params, decay, t):
+    """The moving average after update t (0-based); its decay ramps up as (1 + t) / (10 + t)
+    so that the random initial params fade within the first steps."""
+    d = jnp.minimum(decay, (1.0 + t) / (10.0 + t))
+    return jax.tree_util.tree_map(lambda e, p: e + (1.0 - d) * (p - e), ema, params)
+
+
 @functools.lru_cache(maxsize=8)
 def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     """(optimiser, jitted step) for these configs. Memoised: the recipe's six goal specialists
@@ -186,7 +197,8 @@ def _pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
           data: str | Path | None = None, out_dir: str | Path | None = None,
           log: Callable[[str], None] | None = print,
-          init: ParserBundle | None = None, encoder=None) -> ParserBundle:
+          init: ParserBundle | None = None, encoder=None,
+          on_epoch: Callable[[int, dict[str, ParserBundle]], None] | None = None) -> ParserBundle:
     """Train a parser on `load_trajectories('train', data)`; save it to out_dir if given.
 
     With `init`, training continues from that parser's params (its tokenizer, labels and
@@ -202,7 +214,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     if init is not None:
         tokenizer, space, model_cfg = init.tokenizer, init.space, init.config
     else:
-        tokenizer, space, model_cfg = _vocabulary(cfg, model_cfg, eps, texts)
+        tokenizer, space, model_cfg = _vocabulary(cfg, model_cfg, data)
     xs, ys = make_examples(eps, tokenizer, space, model_cfg.max_len, cfg.modes)
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(cfg.seed)
@@ -223,19 +235,27 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     opt_state = jax.jit(tx.init)(params)
 
     rng = np.random.default_rng(cfg.seed)
-    history = []
+    history, ema, t = [], (params if cfg.ema_decay else None), 0
+    saved = lambda: params if ema is None else ema
     for epoch in range(cfg.stop_after or cfg.epochs):
         te, ls, accs, ns = time.time(), [], [], []
         for ids, y, w in _batches(xs, ys, cfg.batch_size, rng):
             key, sub = jax.random.split(key)
             params, opt_state, l, acc = step(params, opt_state, ids, y, w, sub)
+            if ema is not None:
+                ema = _ema_update(ema, params, cfg.ema_decay, t)
+            t += 1
             ls.append(l), accs.append(acc), ns.append(float(w.sum()))
         ns, ls, accs = np.array(ns), np.asarray(jnp.stack(ls)), np.asarray(jnp.stack(accs))
         rec = {"epoch": epoch + 1, "loss": float(np.dot(ls, ns) / ns.sum()),
                "train_exact": float(np.dot(accs, ns) / ns.sum()), "seconds": time.time() - te}
         history.append(rec)
         if out_dir is not None:  # every epoch, so that an interrupted run leaves a usable parser
-            ParserBundle(tokenizer, space, model_cfg, params).save(out_dir, {"history": history})
+            ParserBundle(tokenizer, space, model_cfg, saved()).save(out_dir, {"history": history})
+        if on_epoch is not None:
+            snap = {"raw": params} if ema is None else {"raw": params, "ema": ema}
+            on_epoch(epoch + 1, {k: ParserBundle(tokenizer, space, model_cfg, v)
+                                 for k, v in snap.items()})
         if log:
             log(f"epoch {rec['epoch']}/{cfg.epochs} loss {rec['loss']:.4f} "
                 f"train exact (argmax, dropout on) {rec['train_exact']:.4f} "
@@ -244,25 +264,35 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
             "episodes": len(eps), "examples": len(xs), "history": history,
             "pretrain_history": pretrain_history, "shared_encoder": shared_encoder,
             "train_seconds": time.time() - t0}
-    bundle = ParserBundle(tokenizer, space, model_cfg, params, info)
+    bundle = ParserBundle(tokenizer, space, model_cfg, saved(), info)
     if out_dir is not None:
         bundle.save(out_dir, info)
     return bundle
 
 
-def _corpus(cfg: TrainConfig, data):
-    """(episodes, texts: every goal and step sentence) of the train split."""
-    eps = episodes(load_trajectories("train", data, cfg.limit))
+@functools.lru_cache(maxsize=2)
+def _split(data: str | None, limit: int | None, min_count: int):
+    """(episodes, texts: every goal and step sentence, tokenizer, label space) of the train
+    split: read and built once per process, so that the recipe's runs share them and the
+    tokenizer's memo of typo corrections (each run re-reading and re-encoding took ~12 s)."""
+    eps = tuple(episodes(load_trajectories("train", data, limit)))
     if not eps:
         raise ValueError("no training episodes (trajectories without turk_annotations?)")
-    return eps, [e.goal for e in eps] + [s for e in eps for s in e.steps]
+    texts = tuple([e.goal for e in eps] + [s for e in eps for s in e.steps])
+    space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
+    return eps, texts, build_tokenizer(texts, min_count), space
 
 
-def _vocabulary(cfg: TrainConfig, model_cfg: ParserConfig, eps, texts):
+def _corpus(cfg: TrainConfig, data):
+    """(episodes, texts) of the train split."""
+    return _split(None if data is None else str(data), cfg.limit, cfg.min_count)[:2]
+
+
+def _vocabulary(cfg: TrainConfig, model_cfg: ParserConfig, data):
     """(tokenizer, label space, model config sized to them): a pure function of the data, so
     separate runs agree on the vocabulary."""
-    tokenizer = build_tokenizer(texts, cfg.min_count)
-    space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
+    _, _, tokenizer, space = _split(None if data is None else str(data), cfg.limit,
+                                    cfg.min_count)
     return tokenizer, space, dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
                                                  field_sizes=tuple(space.sizes().items()))
 
@@ -281,9 +311,8 @@ def pretrain_encoder(cfg: TrainConfig, model_cfg: ParserConfig, data: str | Path
     train split, for `train(..., encoder=...)`: one pretraining shared by several seeds."""
     if not cfg.pretrain_epochs:
         raise ValueError("pretrain_encoder needs cfg.pretrain_epochs >= 1")
-    eps, texts = _corpus(cfg, data)
-    tokenizer, _, model_cfg = _vocabulary(cfg, model_cfg, eps, texts)
-    return _pretrain(cfg, model_cfg, texts, tokenizer, log)
+    tokenizer, _, model_cfg = _vocabulary(cfg, model_cfg, data)
+    return _pretrain(cfg, model_cfg, _corpus(cfg, data)[1], tokenizer, log)
 
 
 def param_count(params) -> int:

@@ -51,6 +51,28 @@ def test_bad_configs():
         TrainConfig(modes=("speech",))
     with pytest.raises(ValueError, match="divisible"):
         ParserConfig(d_model=10, num_heads=4)
+    with pytest.raises(ValueError, match="ema_decay"):
+        TrainConfig(ema_decay=1.0)
+
+
+def test_the_moving_average_is_saved_and_leaves_training_unchanged(tmp_path):
+    """With ema_decay the saved params are the average; the raw params the epochs see are
+    those of the same run without it, bit for bit."""
+    from escape_jax.language.train import _ema_update
+
+    e, p = {"w": np.zeros(2, np.float32)}, {"w": np.ones(2, np.float32)}
+    np.testing.assert_allclose(_ema_update(e, p, 0.99, 0)["w"], 0.9)     # ramp: 1/10 kept
+    np.testing.assert_allclose(_ema_update(e, p, 0.5, 1000)["w"], 0.5)   # then the decay
+    snaps = {}
+    cfg = dataclasses.replace(CFG, epochs=2, ema_decay=0.9)
+    out = train(cfg, MODEL, log=None, out_dir=tmp_path / "p",
+                on_epoch=lambda epoch, bundles: snaps.__setitem__(epoch, bundles))
+    assert sorted(snaps) == [1, 2] and set(snaps[2]) == {"raw", "ema"}
+    assert all(np.array_equal(a, b) for a, b in zip(leaves(out), leaves(snaps[2]["ema"])))
+    assert all(np.array_equal(a, b) for a, b in zip(leaves(out), leaves(load(tmp_path / "p"))))
+    assert not all(np.array_equal(a, b) for a, b in zip(leaves(out), leaves(snaps[2]["raw"])))
+    plain = train(dataclasses.replace(cfg, ema_decay=0.0), MODEL, log=None)
+    assert all(np.array_equal(a, b) for a, b in zip(leaves(plain), leaves(snaps[2]["raw"])))
 
 
 def test_member_folders_join_the_ensemble(trained, tmp_path):
