@@ -6,6 +6,7 @@ can be cut to; `--epoch NAME ...` runs the first epoch of the named `shipped_rec
 entries (compiling included) through `train.train`. JSON lines, one per figure.
 
     python benchmarks/parser_training.py --steps
+    python benchmarks/parser_training.py --steps --model attention_dropout=0   # a variant
     python benchmarks/parser_training.py --epoch member_1 member_2
 """
 
@@ -20,7 +21,7 @@ import time
 import jax
 import numpy as np
 
-from escape_jax.language.parser import Parser
+from escape_jax.language.parser import Parser, ParserConfig
 from escape_jax.language.pretrain import mask_tokens, targets_at
 
 T = importlib.import_module("escape_jax.language.train")  # the package exports train()
@@ -38,8 +39,10 @@ def _ms_per_step(step, params, opt_state, batch, repeats: int) -> float:
     return (time.perf_counter() - t) / repeats * 1e3
 
 
-def steps(repeats: int) -> None:
+def steps(repeats: int, overrides: dict) -> None:
     (cfg, fine_model), (goal_cfg, goal_model) = (T.shipped_recipe()[k][0] for k in (".", "goal"))
+    fine_model = dataclasses.replace(fine_model, **overrides)
+    goal_model = dataclasses.replace(goal_model, **overrides)
     _, _, fine_model = T._vocabulary(cfg, fine_model, None)
     goal_model = dataclasses.replace(goal_model, vocab_size=fine_model.vocab_size,
                                      field_sizes=fine_model.field_sizes)
@@ -62,7 +65,8 @@ def steps(repeats: int) -> None:
                 batch = (inputs, *targets_at(targets, w, goal_cfg.mask_rate))
             ms = _ms_per_step(step, params, tx.init(params), batch, repeats)
             print(json.dumps({"name": f"parser_{kind}_step", "tokens": length, "batch": b,
-                              "value": round(ms, 1), "unit": "ms"}), flush=True)
+                              "model": overrides, "value": round(ms, 1), "unit": "ms"}),
+                  flush=True)
 
 
 def epochs(names) -> None:
@@ -82,11 +86,23 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", action="store_true")
     ap.add_argument("--epoch", nargs="+", default=[], choices=sorted(T.shipped_recipe()))
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--model", nargs="+", default=[], metavar="FIELD=VALUE",
+                    help="--steps with these ParserConfig fields changed")
     args = ap.parse_args(argv)
+    defaults = {k: v for k, v in dataclasses.asdict(ParserConfig()).items()
+                if isinstance(v, (int, float)) and k != "vocab_size"}
+    overrides = {}
+    for item in args.model:
+        field, _, value = item.partition("=")
+        try:
+            overrides[field] = type(defaults[field])(value)
+        except (KeyError, ValueError):
+            ap.error(f"--model {item!r}: want FIELD=VALUE, FIELD one of {sorted(defaults)} "
+                     f"and VALUE a number of its type")
     if not args.steps and not args.epoch:
         ap.error("nothing to measure: give --steps and/or --epoch NAME ...")
     if args.steps:
-        steps(args.repeats)
+        steps(args.repeats, overrides)
     epochs(args.epoch)
     return 0
 

@@ -24,6 +24,10 @@ def trained():
 
 
 def test_same_seed_same_params(trained):
+    """Also across the per-process cache of the tokenised split: a fresh read gives the same."""
+    from escape_jax.language.train import _split
+
+    _split.cache_clear()
     again = train(CFG, MODEL, log=None)
     assert all(np.array_equal(a, b) for a, b in zip(leaves(trained), leaves(again)))
     assert trained.info["history"][0]["loss"] == again.info["history"][0]["loss"]
