@@ -6,7 +6,7 @@ can be cut to; `--epoch NAME ...` runs the first epoch of the named `shipped_rec
 entries (compiling included) through `train.train`. JSON lines, one per figure.
 
     python benchmarks/parser_training.py --steps
-    python benchmarks/parser_training.py --steps --model attention_dropout=0   # a variant
+    python benchmarks/parser_training.py --steps --model dropout=0   # a variant's steps
     python benchmarks/parser_training.py --epoch member_1 member_2
 """
 

@@ -210,7 +210,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
     cfg = cfg or TrainConfig.default()
     model_cfg = model_cfg or ParserConfig.default()
     t0 = time.time()
-    eps, texts = _corpus(cfg, data)
+    eps, texts = _corpus(cfg, data)[:2]
     if init is not None:
         tokenizer, space, model_cfg = init.tokenizer, init.space, init.config
     else:
@@ -284,15 +284,14 @@ def _split(data: str | None, limit: int | None, min_count: int):
 
 
 def _corpus(cfg: TrainConfig, data):
-    """(episodes, texts) of the train split."""
-    return _split(None if data is None else str(data), cfg.limit, cfg.min_count)[:2]
+    """(episodes, texts, tokenizer, label space) of the train split (`_split`)."""
+    return _split(None if data is None else str(data), cfg.limit, cfg.min_count)
 
 
 def _vocabulary(cfg: TrainConfig, model_cfg: ParserConfig, data):
     """(tokenizer, label space, model config sized to them): a pure function of the data, so
     separate runs agree on the vocabulary."""
-    _, _, tokenizer, space = _split(None if data is None else str(data), cfg.limit,
-                                    cfg.min_count)
+    _, _, tokenizer, space = _corpus(cfg, data)
     return tokenizer, space, dataclasses.replace(model_cfg, vocab_size=tokenizer.size,
                                                  field_sizes=tuple(space.sizes().items()))
 
