@@ -15,14 +15,14 @@ Prints JSON lines.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
 
 from escape_jax.language import bundle as B
 from escape_jax.language.evaluate import evaluate
-from escape_jax.language.parser import ParserConfig
-from escape_jax.language.train import TrainConfig, train
+from escape_jax.language.train import TrainConfig, shipped_recipe, train
 
 SPLITS = ("dev_unseen", "valid_seen")
 
@@ -59,7 +59,7 @@ def main() -> None:
     cfg = TrainConfig(epochs=args.epochs, stop_after=args.stop_after, learning_rate=args.lr,
                       seed=args.seed, ema_decay=args.ema, modes=tuple(args.modes),
                       limit=args.limit)
-    model = ParserConfig(d_model=96, mlp_dim=192, max_len=192, dropout=args.dropout)
+    model = dataclasses.replace(shipped_recipe()["."][0][1], dropout=args.dropout)
     out = Path(args.out) / args.name
     t0 = time.time()
     clock = {"train": 0.0, "last": time.time()}

@@ -274,7 +274,7 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
 def _split(data: str | None, limit: int | None, min_count: int):
     """(episodes, texts: every goal and step sentence, tokenizer, label space) of the train
     split: read and built once per process, so that the recipe's runs share them and the
-    tokenizer's memo of typo corrections (each run re-reading and re-encoding took ~12 s)."""
+    tokenizer's memo of typo corrections (a run's setup took 10.0 s, 1.7 s now after the first)."""
     eps = tuple(episodes(load_trajectories("train", data, limit)))
     if not eps:
         raise ValueError("no training episodes (trajectories without turk_annotations?)")
