@@ -56,14 +56,14 @@ def steps(repeats: int, overrides: dict) -> None:
             ids = rng.integers(5, model_cfg.vocab_size, (b, length)).astype(np.int32)
             ids[:, 0] = 2
             if kind == "finetune":
-                tx, step = T._train_step(model_cfg, T._optimiser_config(cfg), 10_000)
+                init, step = T._train_step(model_cfg, cfg, 10_000)
                 batch = (ids, np.zeros((b, len(model_cfg.field_sizes)), np.int32),
                          np.ones(b, np.float32))
             else:
-                tx, step = T._pretrain_step(model_cfg, T._optimiser_config(goal_cfg), 10_000)
+                init, step = T._pretrain_step(model_cfg, goal_cfg, 10_000)
                 inputs, targets, w = mask_tokens(ids, goal_cfg.mask_rate, model_cfg.vocab_size, rng)
                 batch = (inputs, *targets_at(targets, w, goal_cfg.mask_rate))
-            ms = _ms_per_step(step, params, tx.init(params), batch, repeats)
+            ms = _ms_per_step(step, params, init(params), batch, repeats)
             print(json.dumps({"name": f"parser_{kind}_step", "tokens": length, "batch": b,
                               "model": overrides, "value": round(ms, 1), "unit": "ms"}),
                   flush=True)

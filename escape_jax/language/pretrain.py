@@ -69,12 +69,12 @@ def mlm_loss_fn(model: Parser):
 
 
 def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, batch_size: int,
-             step_for: Callable[[int], tuple[optax.GradientTransformation, Callable]],
+             step_for: Callable[[int], tuple[Callable, Callable]],
              mask_rate: float, seed: int, batches: Callable,
              log: Callable[[str], None] | None = print):
     """Encoder + MLM head params after `epochs` passes over `examples` (length-bucketed
-    batches from `batches(xs, ys, batch_size, rng)`; `step_for(total_steps)` the optimiser and
-    the jitted step on `mlm_loss_fn`, memoised by the caller so that pretrainings with one config share the
+    batches from `batches(xs, ys, batch_size, rng)`; `step_for(total_steps)` (init, step): the optimiser state's
+    init and the step on `mlm_loss_fn`, memoised by the caller so that pretrainings with one config share the
     compiled step). Returns (params, history)."""
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(seed + 10_000)   # apart from the fine-tuning run's streams
@@ -84,8 +84,8 @@ def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, b
     dummy = [np.zeros(1, np.int32)] * len(examples)
     steps_per_epoch = sum(-(-n // batch_size) for n in
                           np.unique([len(x) for x in examples], return_counts=True)[1])
-    tx, step = step_for(steps_per_epoch * epochs)
-    opt_state = jax.jit(tx.init)(params)
+    init_opt, step = step_for(steps_per_epoch * epochs)
+    opt_state = init_opt(params)
 
     rng = np.random.default_rng([seed, 10_000])
     history = []

@@ -124,16 +124,25 @@ def _batches(xs, ys, batch_size: int, rng: np.random.Generator):
         yield ids, y, w
 
 
-def make_tx(cfg: TrainConfig, total_steps: int) -> optax.GradientTransformation:
-    """AdamW (no decay on biases, norms and embeddings), linear warm-up, cosine to 2% of the
-    peak, global-norm clipping at 1."""
-    schedule = optax.warmup_cosine_decay_schedule(
+def make_schedule(cfg: TrainConfig, total_steps: int):
+    """The learning rate after n updates: linear warm-up, cosine to 2% of the peak."""
+    return optax.warmup_cosine_decay_schedule(
         0.0, cfg.learning_rate, min(cfg.warmup_steps, max(total_steps // 2, 1)),
         max(total_steps, 2), cfg.learning_rate * 0.02)
-    no_decay = lambda p: jax.tree_util.tree_map_with_path(
-        lambda path, x: x.ndim > 1 and "Embed" not in jax.tree_util.keystr(path), p)
+
+
+def make_tx(cfg: TrainConfig) -> optax.GradientTransformation:
+    """AdamW (no decay on biases, norms and embeddings) and global-norm clipping at 1, without
+    the learning rate: the step takes it as an argument (`_update_step`), so that runs of
+    different lengths share one compiled step."""
     return optax.chain(optax.clip_by_global_norm(1.0),
-                       optax.adamw(schedule, weight_decay=cfg.weight_decay, mask=no_decay))
+                       optax.adamw(None, weight_decay=cfg.weight_decay, mask=decay_mask))
+
+
+def decay_mask(params):
+    """True for the params weight decay applies to: kernels, not biases, norms or embeddings."""
+    return jax.tree_util.tree_map_with_path(
+        lambda path, x: x.ndim > 1 and "Embed" not in jax.tree_util.keystr(path), params)
 
 
 def _loss_fn(model, smoothing, sizes):
@@ -158,14 +167,32 @@ def _optimiser_config(cfg: TrainConfig) -> TrainConfig:
 
 
 def _update_step(loss, tx: optax.GradientTransformation, has_aux: bool):
-    """The jitted step (params, opt_state, *batch) -> (params, opt_state, loss[, aux...]) of
-    one optimiser update on `loss(params, *batch)`."""
+    """The jitted step (params, opt_state, learning rate, *batch) -> (params, opt_state,
+    loss[, aux...]) of one optimiser update on `loss(params, *batch)`; the updates are scaled
+    by the rate as optax's own `scale_by_learning_rate` does, to the bit."""
     @jax.jit
-    def step(params, opt_state, *batch):
+    def step(params, opt_state, lr, *batch):
         out, g = jax.value_and_grad(loss, has_aux=has_aux)(params, *batch)
         upd, opt_state = tx.update(g, opt_state, params)
+        upd = jax.tree_util.tree_map(lambda u: jnp.array(-1 * lr, dtype=u.dtype) * u, upd)
         return (optax.apply_updates(params, upd), opt_state, *(out if has_aux else (out,)))
     return step
+
+
+def _scheduled(step, tx: optax.GradientTransformation, cfg: TrainConfig, total_steps: int):
+    """(init, step) over the state (updates done, optimiser state): each update at the
+    schedule's rate for its count, computed by a jitted call of its own (the same values as
+    the schedule inside the step gave before: the recipe's params are unchanged, tested)."""
+    schedule = jax.jit(make_schedule(cfg, total_steps))
+
+    def init(params):
+        return 0, jax.jit(tx.init)(params)
+
+    def run(params, state, *batch):
+        count, opt_state = state
+        params, opt_state, *out = step(params, opt_state, schedule(np.int32(count)), *batch)
+        return (params, (count + 1, opt_state), *out)
+    return init, run
 
 
 @jax.jit
@@ -177,21 +204,30 @@ def _ema_update(ema, params, decay, t):
 
 
 @functools.lru_cache(maxsize=8)
-def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
-    """(optimiser, jitted step) for these configs. Memoised: the recipe's six goal specialists
-    differ only in seed and reuse one step's compilations (~12 s per length bucket on 2
-    cores) instead of compiling their own."""
-    tx = make_tx(cfg, total_steps)
+def _shared_train_step(model_cfg: ParserConfig, cfg: TrainConfig):
     loss = _loss_fn(Parser(model_cfg), cfg.label_smoothing, model_cfg.field_sizes)
-    return tx, _update_step(loss, tx, has_aux=True)
+    return _update_step(loss, make_tx(cfg), has_aux=True)
 
 
 @functools.lru_cache(maxsize=8)
+def _shared_pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig):
+    return _update_step(mlm_loss_fn(Parser(model_cfg)), make_tx(cfg), has_aux=False)
+
+
+def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
+    """(init, step) of a run of `total_steps` updates (`_scheduled`). The jitted step is
+    memoised per config and does not depend on the length, so the recipe's runs of one model
+    config (`.`, member_1 and member_2; the six goal specialists) compile each length bucket
+    once (~10-50 s a bucket on 2 cores), not once per run."""
+    cfg = _optimiser_config(cfg)
+    return _scheduled(_shared_train_step(model_cfg, cfg), make_tx(cfg), cfg, total_steps)
+
+
 def _pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
-    """(optimiser, jitted masked-word step), memoised as `_train_step` is: the pretrainings of
-    `goal` and `goal_1` differ only in seed and share its compilations."""
-    tx = make_tx(cfg, total_steps)
-    return tx, _update_step(mlm_loss_fn(Parser(model_cfg)), tx, has_aux=False)
+    """(init, masked-word step), shared as `_train_step`'s is (the 3- and 6-epoch pretrainings
+    of the recipe share its compilations)."""
+    cfg = _optimiser_config(cfg)
+    return _scheduled(_shared_pretrain_step(model_cfg, cfg), make_tx(cfg), cfg, total_steps)
 
 
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
@@ -231,8 +267,8 @@ def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,
         params = with_encoder(params, encoder)
     steps_per_epoch = sum(-(-n // cfg.batch_size) for n in
                           np.unique([len(x) for x in xs], return_counts=True)[1])
-    tx, step = _train_step(model_cfg, _optimiser_config(cfg), steps_per_epoch * cfg.epochs)
-    opt_state = jax.jit(tx.init)(params)
+    init_opt, step = _train_step(model_cfg, cfg, steps_per_epoch * cfg.epochs)
+    opt_state = init_opt(params)
 
     rng = np.random.default_rng(cfg.seed)
     history, ema, t = [], (params if cfg.ema_decay else None), 0
@@ -300,7 +336,7 @@ def _pretrain(cfg: TrainConfig, model_cfg: ParserConfig, texts, tokenizer, log):
     examples = [trim(x) for x in sentence_examples(texts, tokenizer, model_cfg.max_len)]
     return pretrain(examples, model_cfg,
                     cfg.pretrain_epochs, cfg.batch_size,
-                    functools.partial(_pretrain_step, model_cfg, _optimiser_config(cfg)),
+                    functools.partial(_pretrain_step, model_cfg, cfg),
                     cfg.mask_rate, cfg.pretraining_seed, _batches, log)
 
 

@@ -139,3 +139,59 @@ def test_training_rows_are_cut_to_their_bucket_without_changing_the_model(traine
     short = model.apply({"params": trained.params}, cut[None])
     for f in full:
         np.testing.assert_allclose(full[f], short[f], rtol=1e-4, atol=1e-5)
+
+
+
+def test_the_shared_step_updates_as_optax_adamw_with_its_schedule_inside():
+    """The step takes the learning rate as an argument, so that runs of any length share it;
+    its params equal, to the bit, those of the step it replaced (optax's adamw with the
+    schedule compiled in), so the recipe's parsers are unchanged."""
+    import jax.numpy as jnp
+    import optax
+
+    from escape_jax.language.parser import Parser
+    from escape_jax.language.train import (_loss_fn, _train_step, _vocabulary, decay_mask,
+                                           make_schedule)
+
+    cfg, total = TrainConfig.tiny(limit=10, warmup_steps=3), 9
+    _, _, model_cfg = _vocabulary(cfg, MODEL, None)
+    loss = _loss_fn(Parser(model_cfg), cfg.label_smoothing, model_cfg.field_sizes)
+    old_tx = optax.chain(optax.clip_by_global_norm(1.0),
+                         optax.adamw(make_schedule(cfg, total), weight_decay=cfg.weight_decay,
+                                     mask=decay_mask))
+
+    @jax.jit
+    def old_step(params, state, *batch):
+        g = jax.grad(lambda p: loss(p, *batch)[0])(params)
+        upd, state = old_tx.update(g, state, params)
+        return optax.apply_updates(params, upd), state
+
+    params = Parser(model_cfg).init(jax.random.PRNGKey(0), jnp.zeros((1, 8), jnp.int32))["params"]
+    init, step = _train_step(model_cfg, cfg, total)
+    new, new_state, old, old_state = params, init(params), params, old_tx.init(params)
+    rng = np.random.default_rng(0)
+    for t in range(total + 2):   # warm-up, cosine and past the end
+        batch = (rng.integers(4, model_cfg.vocab_size, (4, 8)).astype(np.int32),
+                 np.zeros((4, len(model_cfg.field_sizes)), np.int32), np.ones(4, np.float32),
+                 jax.random.PRNGKey(t))
+        new, new_state, *_ = step(new, new_state, *batch)
+        old, old_state = old_step(old, old_state, *batch)
+        assert new_state[0] == t + 1
+        for a, b in zip(jax.tree_util.tree_leaves(new), jax.tree_util.tree_leaves(old)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+    first = lambda p: np.asarray(jax.tree_util.tree_leaves(p)[0])
+    assert not np.array_equal(first(new), first(params))
+
+
+def test_runs_of_different_lengths_share_the_compiled_steps():
+    """A longer run adds no compilation, and its schedule is still its own (other params)."""
+    from escape_jax.language.train import _optimiser_config, _shared_train_step, _vocabulary
+
+    cfg = TrainConfig.tiny(limit=10, modes=("goal",), seed=5)
+    one = train(cfg, MODEL, log=None)
+    _, _, model_cfg = _vocabulary(cfg, MODEL, None)
+    step = _shared_train_step(model_cfg, _optimiser_config(cfg))
+    compiled = step._cache_size()
+    two = train(dataclasses.replace(cfg, epochs=2, stop_after=1), MODEL, log=None)
+    assert step._cache_size() == compiled > 0
+    assert not all(np.array_equal(a, b) for a, b in zip(leaves(one), leaves(two)))
