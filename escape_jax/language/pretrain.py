@@ -73,9 +73,9 @@ def pretrain(examples: list[np.ndarray], model_cfg: ParserConfig, epochs: int, b
              mask_rate: float, seed: int, batches: Callable,
              log: Callable[[str], None] | None = print):
     """Encoder + MLM head params after `epochs` passes over `examples` (length-bucketed
-    batches from `batches(xs, ys, batch_size, rng)`; `step_for(total_steps)` (init, step): the optimiser state's
-    init and the step on `mlm_loss_fn`, memoised by the caller so that pretrainings with one config share the
-    compiled step). Returns (params, history)."""
+    batches from `batches(xs, ys, batch_size, rng)`; `step_for(total_steps)` gives (init,
+    step): the optimiser state's init and the step on `mlm_loss_fn`, whose compilations the
+    caller shares between pretrainings of one config). Returns (params, history)."""
     model = Parser(model_cfg)
     key = jax.random.PRNGKey(seed + 10_000)   # apart from the fine-tuning run's streams
     key, init_key = jax.random.split(key)

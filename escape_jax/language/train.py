@@ -218,7 +218,7 @@ def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     """(init, step) of a run of `total_steps` updates (`_scheduled`). The jitted step is
     memoised per config and does not depend on the length, so the recipe's runs of one model
     config (`.`, member_1 and member_2; the six goal specialists) compile each length bucket
-    once (~10-50 s a bucket on 2 cores), not once per run."""
+    once, not once per run (~70 s for the nine buckets of `.` on 2 cores)."""
     cfg = _optimiser_config(cfg)
     return _scheduled(_shared_train_step(model_cfg, cfg), make_tx(cfg), cfg, total_steps)
 
