@@ -179,7 +179,7 @@ def _update_step(loss, tx: optax.GradientTransformation, has_aux: bool):
     return step
 
 
-def _scheduled(step, tx: optax.GradientTransformation, cfg: TrainConfig, total_steps: int):
+def _scheduled(tx: optax.GradientTransformation, step, cfg: TrainConfig, total_steps: int):
     """(init, step) over the state (updates done, optimiser state): each update at the
     schedule's rate for its count, computed by a jitted call of its own (the same values as
     the schedule inside the step gave before: the recipe's params are unchanged, tested)."""
@@ -205,13 +205,17 @@ def _ema_update(ema, params, decay, t):
 
 @functools.lru_cache(maxsize=8)
 def _shared_train_step(model_cfg: ParserConfig, cfg: TrainConfig):
+    """(optimiser, jitted step) for these configs, whatever the run's length."""
+    tx = make_tx(cfg)
     loss = _loss_fn(Parser(model_cfg), cfg.label_smoothing, model_cfg.field_sizes)
-    return _update_step(loss, make_tx(cfg), has_aux=True)
+    return tx, _update_step(loss, tx, has_aux=True)
 
 
 @functools.lru_cache(maxsize=8)
 def _shared_pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig):
-    return _update_step(mlm_loss_fn(Parser(model_cfg)), make_tx(cfg), has_aux=False)
+    """(optimiser, jitted masked-word step), as `_shared_train_step`."""
+    tx = make_tx(cfg)
+    return tx, _update_step(mlm_loss_fn(Parser(model_cfg)), tx, has_aux=False)
 
 
 def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
@@ -220,14 +224,14 @@ def _train_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     config (`.`, member_1 and member_2; the six goal specialists) compile each length bucket
     once, not once per run (~70 s for the nine buckets of `.` on 2 cores)."""
     cfg = _optimiser_config(cfg)
-    return _scheduled(_shared_train_step(model_cfg, cfg), make_tx(cfg), cfg, total_steps)
+    return _scheduled(*_shared_train_step(model_cfg, cfg), cfg, total_steps)
 
 
 def _pretrain_step(model_cfg: ParserConfig, cfg: TrainConfig, total_steps: int):
     """(init, masked-word step), shared as `_train_step`'s is (the 3- and 6-epoch pretrainings
     of the recipe share its compilations)."""
     cfg = _optimiser_config(cfg)
-    return _scheduled(_shared_pretrain_step(model_cfg, cfg), make_tx(cfg), cfg, total_steps)
+    return _scheduled(*_shared_pretrain_step(model_cfg, cfg), cfg, total_steps)
 
 
 def train(cfg: TrainConfig | None = None, model_cfg: ParserConfig | None = None,

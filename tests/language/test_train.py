@@ -190,7 +190,7 @@ def test_runs_of_different_lengths_share_the_compiled_steps():
     cfg = TrainConfig.tiny(limit=10, modes=("goal",), seed=5)
     one = train(cfg, MODEL, log=None)
     _, _, model_cfg = _vocabulary(cfg, MODEL, None)
-    step = _shared_train_step(model_cfg, _optimiser_config(cfg))
+    step = _shared_train_step(model_cfg, _optimiser_config(cfg))[1]
     compiled = step._cache_size()
     two = train(dataclasses.replace(cfg, epochs=2, stop_after=1), MODEL, log=None)
     assert step._cache_size() == compiled > 0
