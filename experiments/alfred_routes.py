@@ -34,7 +34,7 @@ def segments(traj: dict, navg: np.ndarray, origin: np.ndarray, cell: float):
             r, steps = (r + TURN[a]) % 4, steps + 1
         elif not a.startswith("Look"):
             if steps:
-                dist, _ = navlib.bfs(navg, start)
+                dist = navlib.bfs(navg, start)
                 out.append((steps, int(dist[ix, iz, r])))
             start, steps = (ix, iz, r), 0
     return out

@@ -227,12 +227,12 @@ class _Expert:
         return ok
 
     def _costs(self, reqs=()):
-        """f64[N,4,H] steps to each pose, prev: walking happens at WALK_HORIZON (ALFRED's
-        expert looks down to 45 to move and then to the target), a horizon off the one that
+        """(f64[N,4,H] steps to each pose, the BFS distances): walking happens at WALK_HORIZON
+        (ALFRED's expert looks down to 45 to move and then to the target), a horizon off the one that
         centres the last target costs CENTRE_WEIGHT per 15 degrees, and standing away from it
         NEAR_WEIGHT per 0.25 m."""
         ix, iz, r, h0 = self.pose()
-        dist, prev = navlib.bfs(self.nav, (ix, iz, r))
+        dist = navlib.bfs(self.nav, (ix, iz, r))
         d = dist[self.cells[:, 0], self.cells[:, 1], :].astype(np.float64)     # [N,4]
         d[d < 0] = np.inf
         look_here = np.abs(self.hs - h0) / 15.0
@@ -243,7 +243,7 @@ class _Expert:
         cost = np.where((d == 0)[:, :, None], look_here[None, None, :],
                         d[:, :, None] + walk_look[None, None, :])
         if not reqs:
-            return cost, prev
+            return cost, dist
         o, st = reqs[-1]
         lo, hi = self.box(st, o)
         c = (lo + hi) / 2
@@ -260,7 +260,7 @@ class _Expert:
             # poses near the target win whatever the route to them (ALFRED's expert walks to a
             # viewpoint chosen per object, not per start)
             cost = cost + self.near_weight * (flat / self.cfg.cell)[:, None, None]
-        return cost, prev
+        return cost, dist
 
     # (sample margin, line of sight, strict pixel count, within reach), most wanted first
     PASSES = ((0.85, True, True, True), (1.0, True, True, True), (0.85, True, True, False),
@@ -273,7 +273,7 @@ class _Expert:
         Geometry ranks the poses; renders confirm them (the converted scenes are approximate),
         cheapest first.
         """
-        cost, prev = self._costs(reqs)
+        cost, dist = self._costs(reqs)
         tried = set()
         for margin, occlude, strict, close in self.PASSES:
             c = np.where(self._views(reqs, margin, occlude, close), cost, np.inf).ravel()
@@ -289,7 +289,7 @@ class _Expert:
                 n, k, hh = np.unravel_index(flat, cost.shape)
                 if self._confirm(reqs, self.xz[n], int(YAWS[k]), int(self.hs[hh]), strict):
                     return (int(self.cells[n, 0]), int(self.cells[n, 1]), int(k),
-                            int(self.hs[hh])), prev
+                            int(self.hs[hh])), dist
         names = [cat.SIM_TYPES[self.types[o]] for o, _ in reqs]
         raise ExpertError(f"no reachable pose sees {names}")
 
@@ -328,8 +328,8 @@ class _Expert:
         raise last
 
     def go(self, found):
-        (ix, iz, k, hor), prev = found
-        path = navlib.path_to(prev, (ix, iz, k))
+        (ix, iz, k, hor), dist = found
+        path = navlib.path_to(self.nav, dist, (ix, iz, k))
         if path and self.walk_horizon is not None:
             for a in navlib.look_actions(int(self.arr("horizon")), self.walk_horizon):
                 self.step(a)
