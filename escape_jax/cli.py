@@ -113,8 +113,12 @@ def cmd_eval_templates(a) -> int:
 
 
 def cmd_train_parser(a) -> int:
-    from escape_jax.language.train import cli_train
+    from escape_jax.language.train import cli_check, cli_train
 
+    if a.check:
+        return cli_check(a.check, a.data)
+    if not a.out:
+        raise ValueError("escape train parser needs --out DIR (or --check DIR)")
     return cli_train(a.out, a.data, a.seed, a.only)
 
 
@@ -269,7 +273,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train a component").add_subparsers(dest="cmd",
                                                                          required=True)
     tp = tr.add_parser("parser", help="train the instruction parser from scratch")
-    tp.add_argument("--out", required=True, help="folder to write the trained parser to")
+    tp.add_argument("--out", default=None, help="folder to write the trained parser to")
+    tp.add_argument("--check", default=None, metavar="DIR",
+                    help="instead of training: say whether DIR's parser matches what today's "
+                         "recipe would train (by config and data; no retraining)")
     tp.add_argument("--data", default=None, help="training trajectories (default: vendored train)")
     tp.add_argument("--seed", type=int, default=0)
     tp.add_argument("--only", action="append", metavar="NAME",

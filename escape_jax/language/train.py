@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
+import json
 import time
 from pathlib import Path
 from typing import Callable, Sequence
@@ -410,6 +412,90 @@ def _run_stages(stages, out_dir: Path, data, seed: int, encoders: dict) -> Parse
     return bundle
 
 
+RECORD_FILE = "recipe.json"
+
+
+def _data_sha256(data) -> str:
+    """sha256 of the training data: the vendored train file, a .jsonl.gz, or a json tree."""
+    from escape_jax.alfred.data import DATA_DIR
+
+    path = Path(data) if data is not None else DATA_DIR / "train.jsonl.gz"
+    h = hashlib.sha256()
+    files = sorted(path.glob("*/*/traj_data.json")) if path.is_dir() else [path]
+    for f in files:
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _code_revision() -> str:
+    """The git commit of the checkout the package runs from ('+dirty' with local changes), or
+    'unknown' outside a git checkout."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "escape_jax"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return rev + ("+dirty" if dirty else "")
+
+
+def recipe_record(seed: int = 0, data=None) -> dict:
+    """What `escape train parser` trains from: each entry's resolved stage configs, the
+    training data's hash and the base seed (the record a bundle is checked against)."""
+    def stage(cfg, model_cfg):
+        return {"train": dataclasses.asdict(_for_run(cfg, seed)),
+                "model": dataclasses.asdict(model_cfg)}
+
+    return {"seed": seed, "data_sha256": _data_sha256(data),
+            "entries": {sub: [stage(*st) for st in stages]
+                        for sub, stages in shipped_recipe().items()}}
+
+
+def _jsonable(x):
+    return json.loads(json.dumps(x))
+
+
+def check_record(folder: str | Path, data=None) -> list[str]:
+    """The differences between a bundle folder's recipe record and what today's recipe would
+    train (by config and data, not by retraining); [] when it matches."""
+    path = Path(folder) / RECORD_FILE
+    if not path.is_file():
+        return [f"{path}: no recipe record (the bundle was not written by escape train parser)"]
+    try:
+        rec = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        return [f"{path}: not JSON ({e.msg})"]
+    want = _jsonable(recipe_record(rec.get("seed", 0), data))
+    out = []
+    if rec.get("data_sha256") != want["data_sha256"]:
+        out.append("training data differs (data_sha256)")
+    got = rec.get("entries", {})
+    for sub in sorted(set(got) | set(want["entries"])):
+        if sub not in got:
+            out.append(f"{sub}: missing from the record")
+        elif sub not in want["entries"]:
+            out.append(f"{sub}: not in today's recipe")
+        elif got[sub] != want["entries"][sub]:
+            out.append(f"{sub}: stage configs differ")
+    return out
+
+
+def cli_check(folder: str, data: str | None = None) -> int:
+    """`escape train parser --check DIR`: does DIR hold what today's recipe would train?"""
+    diff = check_record(folder, data)
+    if diff:
+        print(f"{folder}: does not match today's recipe:\n  " + "\n  ".join(diff))
+        return 1
+    rec = json.loads((Path(folder) / RECORD_FILE).read_text())
+    print(f"{folder}: matches today's recipe (trained by {rec.get('code_revision', '?')} on "
+          f"{rec.get('trained_on', '?')} in {rec.get('seconds', '?')} s)")
+    return 0
+
+
 def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
               only: Sequence[str] | None = None) -> int:
     """`escape train parser --out DIR [--data PATH] [--seed S] [--only NAME ...]`: retrains
@@ -434,4 +520,13 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
                                     base.space, max_len).save(out_dir)
         print(f"saved the goal memory to {path}")
     print(f"trained in {time.time() - t0:.0f} s")
+    if not only:     # a whole recipe run: record what it came from (`--check` reads it)
+        import os
+        import platform
+
+        rec = {**recipe_record(seed, data), "code_revision": _code_revision(),
+               "seconds": round(time.time() - t0), "data": str(data or "vendored train"),
+               "trained_on": f"{platform.machine()}, {os.cpu_count()} CPUs, jax "
+                             f"{jax.__version__}, {jax.devices()[0].platform}"}
+        (Path(out_dir) / RECORD_FILE).write_text(json.dumps(rec, indent=1))
     return 0
