@@ -509,6 +509,7 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
         raise ValueError(f"unknown parser(s) {unknown}; the recipe has {sorted(recipe)}")
     encoders: dict = {}
     t0 = time.time()
+    revision = _code_revision()       # at the start: the code that trains, not what follows
     for sub in (s for s in recipe if not only or s in only):
         bundle = _run_stages(recipe[sub], Path(out_dir) / sub, data, seed, encoders)
         print(f"saved parser to {Path(out_dir) / sub} ({param_count(bundle.params)} params; "
@@ -524,7 +525,7 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
         import os
         import platform
 
-        rec = {**recipe_record(seed, data), "code_revision": _code_revision(),
+        rec = {**recipe_record(seed, data), "code_revision": revision,
                "seconds": round(time.time() - t0), "data": str(data or "vendored train"),
                "trained_on": f"{platform.machine()}, {os.cpu_count()} CPUs, jax "
                              f"{jax.__version__}, {jax.devices()[0].platform}"}
