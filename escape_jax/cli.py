@@ -2,7 +2,8 @@
 
 Every subcommand that reports a figure takes `--json` and then prints one JSON object per line
 with at least `name`, `value` and `unit`. Heavy modules are imported inside the handlers so
-`escape --help` stays instant.
+`escape --help` stays instant. Bad input (a `UserError`, or a file that is not there) is one
+line on stderr and exit code 2; any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -11,8 +12,12 @@ import argparse
 import json
 import sys
 
+from escape_jax.errors import UserError
+from escape_jax.eval import PERCEPTION_TRAJECTORIES
 
-def _data_args(p: argparse.ArgumentParser, split_default: str = "valid_seen") -> None:
+
+def _data_args(p: argparse.ArgumentParser, split_default: str = "valid_seen",
+               limit_default: int | None = None) -> None:
     p.add_argument("--data", default=None,
                    help="a .jsonl.gz of trajectories or an ALFRED json_2.1.0/<split> folder "
                         "(default: the vendored copy)")
@@ -20,7 +25,9 @@ def _data_args(p: argparse.ArgumentParser, split_default: str = "valid_seen") ->
                    "(default: the vendored copy)")
     p.add_argument("--split", default=split_default,
                    help="train, valid_seen or dev_unseen (ignored with --data)")
-    p.add_argument("--limit", type=int, default=None, help="at most this many trajectories")
+    p.add_argument("--limit", type=int, default=limit_default,
+                   help="at most this many trajectories" + (
+                       "" if limit_default is None else f" (default {limit_default})"))
     p.add_argument("--json", action="store_true", help="print JSON lines")
 
 
@@ -32,7 +39,7 @@ def _print_json(lines) -> None:
 # -- sim ----------------------------------------------------------------------------------
 def cmd_sim_render(a) -> int:
     from escape_jax.config import SimConfig
-    from escape_jax.sim.catalog import load_scene
+    from escape_jax.catalog import load_scene
     from escape_jax.sim.env import Env
     from escape_jax.sim.viz import frame_panel, save_png
 
@@ -103,13 +110,13 @@ def cmd_eval_parser(a) -> int:
     from escape_jax.language import cli_evaluate
 
     mode = True if a.goal_only else (False if a.with_steps else None)
-    return cli_evaluate(a.split, a.data, mode, a.json, a.parser_dir)
+    return cli_evaluate(a.split, a.data, mode, a.json, a.parser_dir, a.limit)
 
 
 def cmd_eval_templates(a) -> int:
     from escape_jax.language.templates import cli_agreement
 
-    return cli_agreement(a.split, a.data, a.json)
+    return cli_agreement(a.split, a.data, a.json, a.limit)
 
 
 def cmd_train_parser(a) -> int:
@@ -118,7 +125,7 @@ def cmd_train_parser(a) -> int:
     if a.check:
         return cli_check(a.check, a.data)
     if not a.out:
-        raise ValueError("escape train parser needs --out DIR (or --check DIR)")
+        raise UserError("escape train parser needs --out DIR (or --check DIR)")
     return cli_train(a.out, a.data, a.seed, a.only)
 
 
@@ -131,23 +138,25 @@ def cmd_alfred_collect(a) -> int:
 
 
 def cmd_train_perception(a) -> int:
+    from escape_jax.config import parse_overrides
     from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import PerceptionTrainConfig, preset
     from escape_jax.train.perception import train
 
-    cfg = preset(PerceptionTrainConfig, a.preset, **_overrides(a.set))
-    mcfg = MappingConfig.preset(cfg.mapping, **_overrides(a.map_set))
+    cfg = preset(PerceptionTrainConfig, a.preset, **parse_overrides(PerceptionTrainConfig, a.set))
+    mcfg = MappingConfig.preset(cfg.mapping, **parse_overrides(MappingConfig, a.map_set))
     train(cfg, a.data, a.workdir, resume=a.resume, mcfg=mcfg, stop_after=a.stop_after)
     print(f"trained perception ({a.preset}) in {a.workdir}")
     return 0
 
 
 def cmd_train_monitor(a) -> int:
+    from escape_jax.config import parse_overrides
     from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import MonitorTrainConfig, preset
     from escape_jax.train.monitor import train_monitor
 
-    cfg = preset(MonitorTrainConfig, a.preset, **_overrides(a.set))
+    cfg = preset(MonitorTrainConfig, a.preset, **parse_overrides(MonitorTrainConfig, a.set))
     grid = MappingConfig.preset("tiny" if a.preset == "tiny" else "cpu").grid_size
     perception = source = None
     if cfg.map_source == "predicted":
@@ -167,24 +176,6 @@ def cmd_eval_perception(a) -> int:
     return eval_main(split=a.split, data=a.data, layouts=a.layouts, limit=a.limit,
                      as_json=a.json, perception=a.perception, monitor=a.monitor,
                      frames=a.frames)
-
-
-def _overrides(pairs) -> dict:
-    """KEY=VALUE strings -> typed overrides (int, float, bool or str)."""
-    out = {}
-    for pair in pairs or []:
-        if "=" not in pair:
-            raise ValueError(f"--set/--map-set expects KEY=VALUE, got {pair!r}")
-        k, v = pair.split("=", 1)
-        for cast in (int, float):
-            try:
-                out[k] = cast(v)
-                break
-            except ValueError:
-                continue
-        else:
-            out[k] = {"true": True, "false": False}.get(v.lower(), v)
-    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -263,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     _data_args(et, "train")
     et.set_defaults(fn=cmd_eval_templates)
     epc = ev.add_parser("perception", help="map mIoU, image mIoU and monitor precision/recall")
-    _data_args(epc)
+    _data_args(epc, limit_default=PERCEPTION_TRAJECTORIES)
     epc.add_argument("--perception", default=None, help="params folder (default: shipped)")
     epc.add_argument("--monitor", default=None,
                      help="params folder (default: shipped; 'none' skips the monitor)")
@@ -308,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.fn(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError) as e:
+    except (UserError, FileNotFoundError) as e:     # bad input; anything else is a bug
         print(f"escape: error: {e}", file=sys.stderr)
         return 2
 

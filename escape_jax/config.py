@@ -8,7 +8,51 @@ can be a `static_argnums` of `jax.jit`. Override a preset with `dataclasses.repl
 from __future__ import annotations
 
 import dataclasses
+import types
+import typing
 from typing import Any
+
+from escape_jax.errors import UserError
+
+_BOOLS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
+
+
+def _cast(text: str, kind):
+    """`text` as a value of the annotation `kind` (bool, int, float, str, X | None,
+    tuple[X, ...]); a ValueError when it is not one."""
+    args = typing.get_args(kind)
+    if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Union:
+        if text.lower() == "none" and type(None) in args:
+            return None
+        return _cast(text, next(a for a in args if a is not type(None)))
+    if typing.get_origin(kind) is tuple:
+        return tuple(_cast(t.strip(), args[0]) for t in text.split(",") if t.strip())
+    if kind is bool:
+        if text.lower() not in _BOOLS:
+            raise ValueError(f"not a bool: {text!r}")
+        return _BOOLS[text.lower()]
+    return kind(text)
+
+
+def parse_overrides(cls, pairs) -> dict:
+    """KEY=VALUE strings -> {field: value} for the dataclass `cls`, each value cast to its
+    field's declared type ("3" stays a str for a str field, "0.5" is refused for an int one)."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    out = {}
+    for pair in pairs or []:
+        key, eq, text = pair.partition("=")
+        if not eq:
+            raise UserError(f"expected KEY=VALUE, got {pair!r}")
+        if key not in names:
+            raise UserError(f"unknown config key {key!r} for {cls.__name__}; known: "
+                             f"{sorted(names)}")
+        try:
+            out[key] = _cast(text, hints[key])
+        except ValueError:
+            kind = getattr(hints[key], "__name__", str(hints[key]))
+            raise UserError(f"{cls.__name__}.{key} is a {kind}, got {text!r}") from None
+    return out
 
 
 def with_overrides(cfg, **overrides: Any):
@@ -16,7 +60,7 @@ def with_overrides(cfg, **overrides: Any):
     names = {f.name for f in dataclasses.fields(cfg)}
     unknown = sorted(set(overrides) - names)
     if unknown:
-        raise ValueError(f"unknown config key(s) {unknown} for {type(cfg).__name__}; "
+        raise UserError(f"unknown config key(s) {unknown} for {type(cfg).__name__}; "
                          f"known: {sorted(names)}")
     return dataclasses.replace(cfg, **overrides)
 

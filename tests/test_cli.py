@@ -22,11 +22,35 @@ def test_bad_input_is_a_clear_error_not_a_crash(capsys):
     assert "unknown parser(s) ['goal_9']" in capsys.readouterr().err
 
 
-def test_overrides_are_typed():
-    assert cli._overrides(["a=3", "b=0.5", "c=true", "d=cpu"]) == {"a": 3, "b": 0.5, "c": True,
-                                                                 "d": "cpu"}
-    with pytest.raises(ValueError, match="KEY=VALUE"):
-        cli._overrides(["oops"])
+def test_only_user_errors_are_one_line_errors(monkeypatch, capsys):
+    """A UserError is one line and exit 2; a KeyError, or a ValueError from a library, is a
+    bug and keeps its traceback."""
+    import numpy as np
+
+    from escape_jax.errors import UserError
+
+    def fail(exc):
+        def fn(a):
+            raise exc
+        return fn
+
+    monkeypatch.setattr(cli, "cmd_sim_render", fail(UserError("bad --x; give a number")))
+    assert cli.main(["sim", "render"]) == 2
+    assert capsys.readouterr().err == "escape: error: bad --x; give a number\n"
+    monkeypatch.setattr(cli, "cmd_sim_render", fail(KeyError("slot")))
+    with pytest.raises(KeyError):
+        cli.main(["sim", "render"])
+    monkeypatch.setattr(cli, "cmd_sim_render", lambda a: np.zeros(3).reshape(2))
+    with pytest.raises(ValueError):
+        cli.main(["sim", "render"])
+
+
+def test_eval_perception_scores_40_trajectories_unless_told():
+    from escape_jax.eval import PERCEPTION_TRAJECTORIES
+
+    assert cli.build_parser().parse_args(["eval", "perception"]).limit == PERCEPTION_TRAJECTORIES == 40
+    assert cli.build_parser().parse_args(["eval", "perception", "--limit", "3"]).limit == 3
+    assert cli.build_parser().parse_args(["alfred", "replay"]).limit is None
 
 
 def test_expert_style_options_parse():

@@ -16,8 +16,11 @@ from __future__ import annotations
 import dataclasses
 import gzip
 import json
+import zlib
 from pathlib import Path
 from typing import Iterator
+
+from escape_jax.errors import UserError
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data" / "alfred"
 LAYOUTS_DIR = DATA_DIR / "layouts"
@@ -36,15 +39,41 @@ def room_type(floor_plan: str) -> str:
 
 
 def _read_jsonl(path: Path) -> Iterator[dict]:
+    """The trajectories of a .jsonl(.gz) file. A file that is not gzip, is cut short or holds
+    a line that is not JSON is a ValueError naming it: bad input, not a crash."""
     opener = gzip.open if path.suffix == ".gz" else open
-    with opener(path, "rt") as f:
-        for lineno, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                yield json.loads(line)
-            except json.JSONDecodeError as e:
-                raise ValueError(f"{path}:{lineno}: not a JSON trajectory ({e.msg})") from None
+    lineno = 0
+    try:
+        with opener(path, "rt", encoding="utf-8") as f:
+            for lineno, line in enumerate(f, 1):
+                if not line.strip():
+                    continue
+                try:
+                    yield json.loads(line)
+                except json.JSONDecodeError as e:
+                    raise UserError(f"{path}:{lineno}: not a JSON trajectory ({e.msg}); each "
+                                     f"line must be one trajectory object") from None
+    except gzip.BadGzipFile:
+        raise UserError(f"{path}: not a gzip file; compress it with gzip, or name it .jsonl "
+                         f"if it holds plain JSON lines") from None
+    except (EOFError, zlib.error):
+        raise UserError(f"{path}: cut short or damaged after line {lineno}; copy or write "
+                         f"the file again") from None
+    except UnicodeDecodeError as e:
+        raise UserError(f"{path}: not UTF-8 text at line {lineno + 1} ({e.reason}); give "
+                         f"JSON lines of trajectories") from None
+
+
+def read_json(path: Path):
+    """One JSON file, or a ValueError naming it and saying what to do."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        why = f"{e.msg}, line {e.lineno} column {e.colno}"
+    except UnicodeDecodeError as e:
+        why = f"not UTF-8 text: {e.reason}"
+    raise UserError(f"{path}: not valid JSON ({why}); restore the file or point to another "
+                     f"copy")
 
 
 def _read_tree(folder: Path) -> Iterator[dict]:
@@ -52,7 +81,7 @@ def _read_tree(folder: Path) -> Iterator[dict]:
     if not files:
         raise FileNotFoundError(f"{folder}: no <task>/<trial>/traj_data.json files")
     for f in files:
-        traj = json.loads(f.read_text())
+        traj = read_json(f)
         traj.setdefault("path", str(f.parent.relative_to(folder.parent)))
         traj.setdefault("split", folder.name)
         yield traj
@@ -72,15 +101,15 @@ def load_trajectories(split: str = "train", data: str | Path | None = None,
         source = "train" if split in ("train", "dev_unseen") else split
         path = DATA_DIR / f"{source}.jsonl.gz"
         if not path.exists():
-            raise ValueError(f"unknown split {split!r}; known: {SPLITS} "
+            raise UserError(f"unknown split {split!r}; known: {SPLITS} "
                              f"(or any <name>.jsonl.gz in {DATA_DIR})")
         stream = _read_jsonl(path)
         split_filter = split
     out = []
     for traj in stream:
-        if "scene" not in traj or "floor_plan" not in traj["scene"]:
-            raise ValueError(f"{path}: a trajectory without scene.floor_plan "
-                             f"({traj.get('task_id', '?')})")
+        if not isinstance(traj, dict) or "floor_plan" not in traj.get("scene", {}):
+            raise UserError(f"{path}: a trajectory without scene.floor_plan "
+                             f"({traj.get('task_id', '?') if isinstance(traj, dict) else 'not an object'})")
         fp = traj["scene"]["floor_plan"]
         if split_filter == "train" and fp in DEV_UNSEEN_FLOOR_PLANS:
             continue
@@ -90,6 +119,12 @@ def load_trajectories(split: str = "train", data: str | Path | None = None,
         if limit is not None and len(out) >= limit:
             break
     return out
+
+
+def source_name(split: str, data: str | Path | None = None) -> str:
+    """What a figure was measured on, for its JSON line: the split, or the --data path that
+    replaced it."""
+    return split if data is None else str(data)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,6 +163,13 @@ def episodes(trajs: list[dict]) -> list[Episode]:
     return out
 
 
+def floor_plans(layouts: str | Path | None = None) -> list[str]:
+    """The floor plans that have layouts in `layouts` (default: the vendored ones), by number."""
+    folder = Path(layouts) if layouts is not None else LAYOUTS_DIR
+    names = {f.name.rsplit("-", 1)[0] for f in folder.glob("FloorPlan*-layout.json")}
+    return sorted(names, key=lambda n: (len(n), n))
+
+
 def load_layout(floor_plan: str, layouts: str | Path | None = None) -> dict:
     """The reachable points, object types and openable poses of a floor plan."""
     folder = Path(layouts) if layouts is not None else LAYOUTS_DIR
@@ -136,5 +178,5 @@ def load_layout(floor_plan: str, layouts: str | Path | None = None) -> dict:
         f = folder / f"{floor_plan}-{key}.json"
         if not f.exists():
             raise FileNotFoundError(f"--layouts {folder}: missing {f.name}")
-        out[key] = json.loads(f.read_text())
+        out[key] = read_json(f)
     return out

@@ -24,6 +24,7 @@ from escape_jax import categories as cat
 from escape_jax.alfred import sizes
 from escape_jax.alfred.scenes import BINS, MOVABLE, PlanModel, _build, add_plan, asset_box
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.sim.builder import SceneBuilder, SceneInfo
 from escape_jax.sim.state import WorldState, initial_state
 from escape_jax.alfred.data import room_type
@@ -76,7 +77,7 @@ def episode_scene(info: SceneInfo, traj: dict, cfg: SimConfig):
         name = p["objectName"]
         typ = name.rsplit("_", 1)[0]
         if typ not in cat.TYPE_ID:
-            raise ValueError(f"{fp}: object {name} has unknown type {typ!r}")
+            raise UserError(f"{fp}: object {name} has unknown type {typ!r}")
         lo, hi = asset_box(plan.assets, name, p["position"], p["rotation"]["y"])
         sink = plan.floor_y - lo[1]            # nothing below the floor
         if sink > 0:
@@ -149,7 +150,7 @@ def start_state(scene, einfo: SceneInfo, traj: dict) -> WorldState:
     for tog in sc.get("object_toggles") or []:
         typ = tog.get("objectType")
         if typ not in cat.TYPE_ID:
-            raise ValueError(f"object_toggles names unknown type {typ!r}")
+            raise UserError(f"object_toggles names unknown type {typ!r}")
         on = np.where(types == cat.TYPE_ID[typ], bool(tog.get("isOn", False)), on)
     dirty = np.zeros(len(types), bool)
     if sc.get("dirty_and_empty"):

@@ -29,6 +29,7 @@ from escape_jax.alfred import sizes
 from escape_jax.alfred.episode import setup_episode_info
 from escape_jax.alfred.scenes import alfred_config, build_plan_scene, load_plan, plan_model
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.sim import actions as act
 from escape_jax.sim.builder import SceneInfo
 from escape_jax.sim.tasks import goal_conditions, task_from_pddl, visible_objects
@@ -141,7 +142,7 @@ def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult
         api = low["api_action"]
         name = _API_TO_ACTION.get(api["action"])
         if name is None:
-            raise ValueError(f"{traj.get('task_id')}: unknown api action {api['action']!r}")
+            raise UserError(f"{traj.get('task_id')}: unknown api action {api['action']!r}")
         a = jnp.int32(act.ACTION_ID[name])
         target = api.get("receptacleObjectId") if name == "PutObject" else api.get("objectId")
         if act.ACTION_ID[name] not in act.INTERACTIVE:
@@ -237,7 +238,7 @@ def run(split: str = "valid_seen", data=None, layouts=None, limit: int | None = 
     With `pool`, each floor plan's scene is built from every trajectory at hand for it (the
     vendored train and valid_seen plus the replayed split; slower), else from the replayed
     trajectories alone (what an unseen split allows)."""
-    from escape_jax.alfred.data import load_trajectories
+    from escape_jax.alfred.data import load_trajectories, source_name
 
     trajs = load_trajectories(split, data)[::stride]
     if limit is not None:
@@ -252,5 +253,5 @@ def run(split: str = "valid_seen", data=None, layouts=None, limit: int | None = 
                 if t["scene"]["floor_plan"] in plans and t.get("task_id") not in seen:
                     scene_trajs.append(t)
                     seen.add(t.get("task_id"))
-    return replay(trajs, layouts, cfg, None, scene_trajs=scene_trajs, split=split,
-                  progress=progress, plans=plans)
+    return replay(trajs, layouts, cfg, None, scene_trajs=scene_trajs,
+                  split=source_name(split, data), progress=progress, plans=plans)

@@ -30,8 +30,9 @@ import numpy as np
 
 from escape_jax import categories as cat
 from escape_jax.alfred import sizes
-from escape_jax.alfred.data import load_layout, room_type
+from escape_jax.alfred.data import load_layout, read_json, room_type
 from escape_jax.config import SimConfig, with_overrides
+from escape_jax.errors import UserError
 from escape_jax.sim.builder import SceneBuilder, add_openable
 from escape_jax.sim.state import MAX_SHELVES
 
@@ -460,7 +461,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
         raise FileNotFoundError(f"{floor_plan}: layout files are missing ({e}); ALFRED's layouts "
                                 "for this floor plan are needed to build its scene") from None
     if not trajs:
-        raise ValueError(f"{floor_plan}: no trajectory in this floor plan; its object positions "
+        raise UserError(f"{floor_plan}: no trajectory in this floor plan; its object positions "
                          "come from the trajectories")
     floor_y = float(np.median([sizes.floor_height(t) for t in trajs]))
     nav = nav_cells(lay["layout"], trajs)
@@ -1024,4 +1025,4 @@ def build_all(data=None, layouts=None, out: str | Path | None = None, split: str
 
 
 def load_plan(path: str | Path) -> PlanModel:
-    return PlanModel.from_json(json.loads(Path(path).read_text()))
+    return PlanModel.from_json(read_json(Path(path)))

@@ -16,7 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from escape_jax import mapping
+from escape_jax.alfred.data import source_name
 from escape_jax.config import SimConfig
+from escape_jax.eval import PERCEPTION_TRAJECTORIES
 from escape_jax.eval.perception import evaluate_perception, monitor_scores
 from escape_jax.model.config import MappingConfig
 from escape_jax.train.checkpoint import SHIPPED, load_params, read_meta
@@ -60,7 +62,7 @@ def load_monitor(path=None):
 
 
 def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, perception,
-                 trajectories: int = 40, frames: int = 48) -> dict:
+                 trajectories: int = PERCEPTION_TRAJECTORIES, frames: int = 48) -> dict:
     """Monitor precision/recall on the first `frames` frames of each trajectory, its map crop
     predicted by `perception` = (params, MappingConfig), as at test time."""
     from escape_jax.train.monitor import compiled_monitor, predicted_crops
@@ -82,22 +84,25 @@ def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, percept
     return monitor_scores(np.concatenate(preds), np.concatenate(labels))
 
 
-def main(split: str, data=None, layouts=None, limit: int | None = 40, as_json: bool = False,
-         perception=None, monitor=None, frames: int = 32) -> int:
+def main(split: str, data=None, layouts=None, limit: int | None = PERCEPTION_TRAJECTORIES,
+         as_json: bool = False, perception=None, monitor=None, frames: int = 32) -> int:
+    """Map and image mIoU, then monitor scores, on the first `limit` trajectories (None: all)
+    of the split or of `data`."""
     params, mcfg, meta = load_perception(perception)
+    source = source_name(split, data)
     ds_path = dataset_for(split, data, layouts, limit, mcfg)
     res = evaluate_perception(params, mcfg, str(ds_path), frames=frames, limit=limit)
-    lines = [{"name": "map_miou", "split": split, "value": res["map_miou"], "unit": "mIoU",
+    lines = [{"name": "map_miou", "split": source, "value": res["map_miou"], "unit": "mIoU",
               "n": res["n"], "frames": frames},
-             {"name": "image_miou", "split": split, "value": res["image_miou"], "unit": "mIoU",
+             {"name": "image_miou", "split": source, "value": res["image_miou"], "unit": "mIoU",
               "n": res["n"], "frames": frames}]
     if monitor != "none" and (monitor or (SHIPPED / "monitor_cpu").exists()):
         mparams, cfg = load_monitor(monitor)
         sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), (params, mcfg),
-                          trajectories=limit or 40)
+                          trajectories=res["n"])
         for k in ("precision", "recall", "f1"):
-            lines.append({"name": f"monitor_{k}", "split": split, "value": sc[k],
+            lines.append({"name": f"monitor_{k}", "split": source, "value": sc[k],
                           "unit": "fraction"})
     for line in lines:
-        print(json.dumps(line) if as_json else f"{line['name']:16s} {split}: {line['value']:.4f}")
+        print(json.dumps(line) if as_json else f"{line['name']:16s} {source}: {line['value']:.4f}")
     return 0

@@ -17,6 +17,7 @@ import json
 import time
 
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.expert.planner import NEAR_WEIGHT, ExpertResult, solve
 from escape_jax.sim import rooms
 
@@ -64,7 +65,7 @@ def alfred_episodes(data=None, layouts=None, split="valid_seen", limit=None, cfg
 
     cfg = alfred_config(cfg)
     if stride < 1:
-        raise ValueError(f"stride must be >= 1, got {stride}")
+        raise UserError(f"stride must be >= 1, got {stride}")
     trajs = load_trajectories(split, data, None if stride > 1 else limit)[::stride][:limit]
     built: dict = {}
     for traj in trajs:
@@ -82,8 +83,11 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
                    near_weight: float = NEAR_WEIGHT) -> list[dict]:
     from escape_jax.sim.env import Env
 
+    from escape_jax.alfred.data import source_name
+
     if instances not in INSTANCES:
-        raise ValueError(f"instances must be one of {INSTANCES}, got {instances!r}")
+        raise UserError(f"instances must be one of {INSTANCES}, got {instances!r}")
+    source = source_name(split, data)
     envs: dict = {}
     n = solved = 0
     ours, theirs = [], []
@@ -101,15 +105,15 @@ def alfred_metrics(data=None, layouts=None, split="valid_seen", limit=None, cfg=
             log({"task_id": traj.get("task_id", ""), "task_type": traj["task_type"],
                  "L*": len(traj["plan"]["low_actions"]), **r})
     if n == 0:
-        raise ValueError(f"no {split} episodes to solve")
+        raise UserError(f"no {source} episodes to solve")
     ratio = (sum(ours) / len(ours)) / (sum(theirs) / len(theirs)) if ours else float("nan")
     return [
         {"name": "expert_solve_rate", "value": solved / n, "unit": "fraction", "n": n,
-         "split": split, "stride": stride, "instances": instances,
+         "split": source, "stride": stride, "instances": instances,
          "near_weight": near_weight, "goal": ">= 0.98",
          "seconds": round(time.time() - t0, 1)},
         {"name": "expert_length_ratio", "value": ratio, "unit": "ratio", "n": len(ours),
-         "split": split, "instances": instances, "goal": "0.85 .. 1.15",
+         "split": source, "instances": instances, "goal": "0.85 .. 1.15",
          "expert_mean": sum(ours) / max(len(ours), 1),
          "alfred_mean": sum(theirs) / max(len(theirs), 1)},
     ]
@@ -149,7 +153,7 @@ def main(data=None, layouts=None, split="valid_seen", limit=None, as_json=False,
     """`escape expert`: ALFRED-derived episodes of `split` (at most `limit`; 0 skips them),
     plus `procedural` procedural episodes; prints one line per figure."""
     if limit == 0 and not procedural:
-        raise ValueError("nothing to run: --limit 0 and no --procedural episodes")
+        raise UserError("nothing to run: --limit 0 and no --procedural episodes")
     lines = [] if limit == 0 else alfred_metrics(data, layouts, split, limit, stride=stride,
                                                     instances=instances, near_weight=near_weight)
     if procedural:

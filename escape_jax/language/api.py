@@ -3,7 +3,9 @@
 The entry point the agent and the `escape parse` command use. Input the goal ("Put a washed
 apple in the fridge.") and, when available, the step-by-step instructions; without steps the
 parser runs in the paper's goal-only mode. Empty text, or text in which the parser knows no
-word at all, raises ValueError with a message meant to be shown to the user as it is.
+word at all, raises ValueError with a message meant to be shown to the user as it is. A parse
+whose confidence is under `UNDERSTOOD` is returned with `understood` False: `escape parse` then
+says it did not understand rather than acting on a guess.
 """
 
 from __future__ import annotations
@@ -15,11 +17,17 @@ from typing import Sequence
 
 import numpy as np
 
+from escape_jax.errors import UserError
 from escape_jax.language.bundle import ParserBundle, ParserFileError, shipped
 from escape_jax.language.templates import Subgoal, expand
 from escape_jax.language.tokenizer import SPECIALS, UNK
 
 LOW_CONFIDENCE = 0.5
+# The confidence floor of a parse. Measured 2026-12-18 with the shipped parsers: of the 2,880
+# valid_seen and dev_unseen parses (both modes) the 10 under 0.02 were all wrong and none of
+# the right ones was under it; gibberish with one known word ("asdkjh qwe zzzz", "go away",
+# "open") scores 0.0002 to 0.018.
+UNDERSTOOD = 0.02
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,6 +46,11 @@ class Parse:
     remembered: int = 0  # training goals with exactly these words (goal-only mode, memory.py)
 
     @property
+    def understood(self) -> bool:
+        """Whether the parser is confident enough for the parse to be acted on."""
+        return self.confidence >= UNDERSTOOD
+
+    @property
     def pddl_params(self) -> dict:
         return {"object_target": self.object_target, "parent_target": self.parent_target,
                 "mrecep_target": self.mrecep_target, "toggle_target": self.toggle_target,
@@ -45,7 +58,7 @@ class Parse:
 
     def to_json(self) -> dict:
         return {"task_type": self.task_type, **self.pddl_params, "confidence": self.confidence,
-                "mode": self.mode, "remembered": self.remembered,
+                "understood": self.understood, "mode": self.mode, "remembered": self.remembered,
                 "subgoals": [{"action": g.action, "target": g.target} for g in self.subgoals]}
 
 
@@ -60,14 +73,14 @@ def _clean_steps(steps) -> list[str] | None:
 
 def _check(bundle: ParserBundle, text: str, steps: list[str] | None) -> None:
     if not isinstance(text, str):
-        raise ValueError(f"the instruction must be text, got {type(text).__name__}")
+        raise UserError(f"the instruction must be text, got {type(text).__name__}")
     if not text.strip():
-        raise ValueError("empty instruction: give the goal, e.g. \"Put a clean mug in the "
+        raise UserError("empty instruction: give the goal, e.g. \"Put a clean mug in the "
                          "coffee machine.\"")
     known = [t for t in bundle.tokenizer.tokens(" ".join([text] + (steps or [])))
              if t != UNK and t not in SPECIALS]
     if not known:
-        raise ValueError(f"cannot parse {text!r}: none of its words is known to the parser "
+        raise UserError(f"cannot parse {text!r}: none of its words is known to the parser "
                          f"(it understands English household instructions such as \"Put a "
                          f"washed apple in the fridge.\")")
 
@@ -126,12 +139,21 @@ def format_parse(p: Parse) -> str:
 
 def cli_parse(text: str, steps: Sequence[str] | str | None = None, as_json: bool = False,
               parser_dir: str | None = None) -> int:
-    """`escape parse "TEXT" [--step S]... [--json]`: prints the parse; exit code 0, or 2 with a
-    message on stderr for bad input or unusable parser files."""
+    """`escape parse "TEXT" [--step S]... [--json]`: prints the parse; exit code 0, 1 when the
+    parser did not understand (a message on stderr; with --json the parse, flagged, on stdout),
+    or 2 with a message on stderr for bad input or unusable parser files."""
     try:
         p = parse(text, steps, parser_dir=parser_dir)
     except (ValueError, ParserFileError) as e:
         print(f"escape parse: {e}", file=sys.stderr)
         return 2
-    print(json.dumps(p.to_json()) if as_json else format_parse(p))
+    if as_json:
+        print(json.dumps(p.to_json()))
+    elif p.understood:
+        print(format_parse(p))
+    if not p.understood:
+        print(f"escape parse: did not understand {text!r} (confidence {p.confidence:.4f}, "
+              f"under {UNDERSTOOD}); say what to do with which object, e.g. \"Put a washed "
+              f"apple in the fridge.\"", file=sys.stderr)
+        return 1
     return 0

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from escape_jax.errors import UserError
 from escape_jax.language import memory as goal_memory
 from escape_jax.language.labels import FIELDS, LabelSpace, constrained_decode
 from escape_jax.language.parser import Parser, ParserConfig
@@ -34,7 +35,7 @@ PARAMS_FILE, META_FILE = "params.msgpack", "meta.json"
 FORMAT = 1
 
 
-class ParserFileError(RuntimeError):
+class ParserFileError(UserError):
     """The shipped or given parser files cannot be used."""
 
 

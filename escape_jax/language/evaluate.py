@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from escape_jax.alfred.data import episodes, load_trajectories
+from escape_jax.alfred.data import episodes, load_trajectories, source_name
+from escape_jax.errors import UserError
 from escape_jax.language.bundle import ParserBundle, shipped
 from escape_jax.language.labels import FIELDS, field_values
 
@@ -30,7 +31,7 @@ def evaluate(split: str = "valid_seen", data: str | Path | None = None, goal_onl
     bundle = bundle or shipped(mode)
     eps = episodes(load_trajectories(split, data, limit))
     if not eps:
-        raise ValueError(f"split {split!r}: no annotated episodes to evaluate")
+        raise UserError(f"{source_name(split, data)}: no annotated episodes to evaluate")
     preds, probs = bundle.predict([e.goal for e in eps],
                                   [None if goal_only else e.steps for e in eps])
     truth = [field_values(e.task_type, e.pddl_params) for e in eps]
@@ -41,7 +42,7 @@ def evaluate(split: str = "valid_seen", data: str | Path | None = None, goal_onl
         rows = [i for i, t in enumerate(truth) if t["task_type"] == tt]
         per_type[tt] = float(right[rows].all(1).mean())
     return {
-        "split": split if data is None else str(data), "mode": mode, "episodes": len(eps),
+        "split": source_name(split, data), "mode": mode, "episodes": len(eps),
         "exact_match": float(right.all(1).mean()),
         "exact_match_no_toggle": float(right[:, no_toggle].all(1).mean()),
         "field_accuracy": {f: float(right[:, i].mean()) for i, f in enumerate(FIELDS)},
@@ -67,12 +68,13 @@ def json_lines(result: dict) -> list[str]:
 
 
 def cli_evaluate(split: str = "valid_seen", data: str | None = None, goal_only: bool | None = None,
-                 as_json: bool = True, parser_dir: str | None = None) -> int:
+                 as_json: bool = True, parser_dir: str | None = None,
+                 limit: int | None = None) -> int:
     """`escape eval parser`: both modes unless goal_only is given; prints JSON lines or a table."""
     modes = [goal_only] if goal_only is not None else [False, True]
     for g in modes:
         bundle = shipped("goal" if g else "goal+steps", parser_dir)
-        r = evaluate(split, data, goal_only=g, bundle=bundle)
+        r = evaluate(split, data, goal_only=g, bundle=bundle, limit=limit)
         if as_json:
             print("\n".join(json_lines(r)))
         else:

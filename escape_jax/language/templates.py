@@ -211,16 +211,19 @@ def agreement(trajs: list[dict]) -> dict[str, dict[str, float]]:
     return out
 
 
-def cli_agreement(split: str = "train", data: str | None = None, as_json: bool = True) -> int:
+def cli_agreement(split: str = "train", data: str | None = None, as_json: bool = True,
+                  limit: int | None = None) -> int:
     """`escape eval templates`: agreement of the templates with the expert plans per task type."""
     import json
 
-    from escape_jax.alfred.data import load_trajectories
-    rates = agreement(load_trajectories(split, data))
+    from escape_jax.alfred.data import load_trajectories, source_name
+
+    rates = agreement(load_trajectories(split, data, limit))
     for tt, r in rates.items():
         if as_json:
             for kind in ("strict", "normalised"):
-                print(json.dumps({"name": f"template_agreement_{kind}", "split": split,
+                print(json.dumps({"name": f"template_agreement_{kind}",
+                                  "split": source_name(split, data),
                                   "task_type": tt, "value": r[kind], "unit": "fraction",
                                   "plans": r["plans"]}))
         else:

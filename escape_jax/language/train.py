@@ -27,6 +27,7 @@ import numpy as np
 import optax
 
 from escape_jax.alfred.data import episodes, load_trajectories
+from escape_jax.errors import UserError
 from escape_jax.language import memory
 from escape_jax.language.bundle import META_FILE, ParserBundle, folder_for, load
 from escape_jax.language.labels import FIELDS, build_label_space, field_values
@@ -319,7 +320,7 @@ def _split(data: str | None, limit: int | None, min_count: int):
     tokenizer's memo of typo corrections (a run's setup took 10.0 s, 1.7 s now after the first)."""
     eps = tuple(episodes(load_trajectories("train", data, limit)))
     if not eps:
-        raise ValueError("no training episodes (trajectories without turk_annotations?)")
+        raise UserError("no training episodes (trajectories without turk_annotations?)")
     texts = tuple([e.goal for e in eps] + [s for e in eps for s in e.steps])
     space = build_label_space([field_values(e.task_type, e.pddl_params) for e in eps])
     return eps, texts, build_tokenizer(texts, min_count), space
@@ -506,7 +507,7 @@ def cli_train(out_dir: str, data: str | None = None, seed: int = 0,
     recipe = shipped_recipe()
     unknown = sorted(set(only or ()) - set(recipe))
     if unknown:
-        raise ValueError(f"unknown parser(s) {unknown}; the recipe has {sorted(recipe)}")
+        raise UserError(f"unknown parser(s) {unknown}; the recipe has {sorted(recipe)}")
     encoders: dict = {}
     t0 = time.time()
     revision = _code_revision()       # at the start: the code that trains, not what follows

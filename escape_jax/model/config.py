@@ -13,6 +13,7 @@ import dataclasses
 from typing import Any
 
 from escape_jax.config import with_overrides
+from escape_jax.errors import UserError
 
 BACKBONES = ("resnet18", "resnet50")
 POOLINGS = ("hard", "soft")
@@ -68,25 +69,25 @@ class MappingConfig:
 
     def __post_init__(self):
         if self.backbone not in BACKBONES:
-            raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
+            raise UserError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
         if self.pooling not in POOLINGS:
-            raise ValueError(f"pooling must be one of {POOLINGS}, got {self.pooling!r}")
+            raise UserError(f"pooling must be one of {POOLINGS}, got {self.pooling!r}")
         if self.embed_dim % self.num_heads:
-            raise ValueError(f"embed_dim {self.embed_dim} is not divisible by num_heads "
+            raise UserError(f"embed_dim {self.embed_dim} is not divisible by num_heads "
                              f"{self.num_heads}")
         if self.embed_dim % 2:
-            raise ValueError(f"embed_dim must be even (row + column position tables), got "
+            raise UserError(f"embed_dim must be even (row + column position tables), got "
                              f"{self.embed_dim}")
         if self.image_size < 32:
-            raise ValueError(f"image_size must be >= 32 (stride-32 level), got {self.image_size}")
+            raise UserError(f"image_size must be >= 32 (stride-32 level), got {self.image_size}")
         if self.ome_ring < 0.0 or self.ome_anchor_prior < 0.0:
-            raise ValueError(f"ome_ring and ome_anchor_prior must be >= 0, got "
+            raise UserError(f"ome_ring and ome_anchor_prior must be >= 0, got "
                              f"{self.ome_ring}, {self.ome_anchor_prior}")
         if not 0.0 < self.ome_capacity <= 1.0:
-            raise ValueError(f"ome_capacity must be in (0, 1], got {self.ome_capacity}")
+            raise UserError(f"ome_capacity must be in (0, 1], got {self.ome_capacity}")
         for name in ("grid_size", "n_ref", "num_layers", "ome_points", "mru_points", "width"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+                raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
 
     @property
     def cell(self) -> float:
@@ -142,5 +143,5 @@ class MappingConfig:
     def preset(cls, name: str, **kw: Any) -> "MappingConfig":
         """A preset by name ('tiny', 'cpu', 'paper')."""
         if name not in ("tiny", "cpu", "paper"):
-            raise ValueError(f"unknown mapping preset {name!r}; known: tiny, cpu, paper")
+            raise UserError(f"unknown mapping preset {name!r}; known: tiny, cpu, paper")
         return getattr(cls, name)(**kw)

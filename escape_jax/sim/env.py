@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.sim import actions as act
 from escape_jax.sim.state import WorldState, cell_of
 
@@ -56,15 +57,15 @@ class Env:
         """Raise a clear error if the agent's pose is not one ALFRED allows."""
         yaw, hor = int(state.yaw), int(state.horizon)
         if yaw % 90:
-            raise ValueError(f"yaw {yaw} is not a multiple of 90 degrees")
+            raise UserError(f"yaw {yaw} is not a multiple of 90 degrees")
         if hor % 15 or not self.cfg.horizon_min <= hor <= self.cfg.horizon_max:
-            raise ValueError(f"horizon {hor} is not a multiple of 15 in "
+            raise UserError(f"horizon {hor} is not a multiple of 15 in "
                              f"[{self.cfg.horizon_min}, {self.cfg.horizon_max}]")
         ix, iz = np.asarray(cell_of(state.scene, state.agent_xz, self.cfg.cell))
         nav = np.asarray(state.scene.nav)
         if not (0 <= ix < nav.shape[0] and 0 <= iz < nav.shape[1] and nav[ix, iz]):
             x, z = np.asarray(state.agent_xz)
-            raise ValueError(f"agent position ({x:.2f}, {z:.2f}) is not a navigable cell")
+            raise UserError(f"agent position ({x:.2f}, {z:.2f}) is not a navigable cell")
 
     def reset(self, state: WorldState):
         """Validate a fresh episode state and render its first frame."""
@@ -77,22 +78,22 @@ class Env:
     def action_id(self, action: str | int) -> int:
         if isinstance(action, str):
             if action not in act.ACTION_ID:
-                raise ValueError(f"unknown action {action!r}; known: {act.ACTIONS}")
+                raise UserError(f"unknown action {action!r}; known: {act.ACTIONS}")
             return act.ACTION_ID[action]
         if not 0 <= int(action) < len(act.ACTIONS):
-            raise ValueError(f"unknown action id {action}; 0..{len(act.ACTIONS) - 1}")
+            raise UserError(f"unknown action id {action}; 0..{len(act.ACTIONS) - 1}")
         return int(action)
 
     def _mask(self, action: int, mask) -> jax.Array:
         if mask is None:
             if action in act.INTERACTIVE:
-                raise ValueError(f"{act.ACTIONS[action]} needs an interaction mask")
+                raise UserError(f"{act.ACTIONS[action]} needs an interaction mask")
             return jnp.zeros(self.image_shape, bool)
         mask = jnp.asarray(mask)
         if mask.shape != self.image_shape:
-            raise ValueError(f"mask has shape {mask.shape}, expected {self.image_shape}")
+            raise UserError(f"mask has shape {mask.shape}, expected {self.image_shape}")
         if mask.dtype != bool:
-            raise ValueError(f"mask must be boolean, got {mask.dtype}")
+            raise UserError(f"mask must be boolean, got {mask.dtype}")
         return mask
 
     def step(self, state: WorldState, frame, action: str | int, mask=None):

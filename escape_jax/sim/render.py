@@ -39,6 +39,7 @@ from flax import struct
 
 from escape_jax.categories import OTHER_CLASS, type_tables
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.sim.state import NUM_TEXTURES, Camera, Primitives, WorldState, camera, primitives
 
 NEAR = 1e-3          # metres: the near clip plane
@@ -240,7 +241,7 @@ def _check(prims: Primitives, cfg: SimConfig) -> None:
             raise ValueError(f"Primitives.{name} has shape {tuple(arr.shape)}, expected {shape} "
                              "(render one view; vmap for batches)")
     if cfg.resolution < 1:
-        raise ValueError(f"resolution must be positive, got {cfg.resolution}")
+        raise UserError(f"resolution must be positive, got {cfg.resolution}")
     if cfg.max_objects > 1 << 12:
         raise ValueError(f"max_objects={cfg.max_objects} too large for the renderer's id packing")
 

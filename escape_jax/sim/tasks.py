@@ -18,6 +18,7 @@ from flax import struct
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.sim.actions import object_distance, pixel_counts
 from escape_jax.sim.state import WorldState
 
@@ -40,7 +41,7 @@ class Task:
 def task_from_pddl(task_type: str, pddl: dict) -> Task:
     """A `Task` from a trajectory's `task_type` and `pddl_params`; unknown names raise."""
     if task_type not in cat.TASK_ID:
-        raise ValueError(f"unknown task type {task_type!r}; known: {cat.TASK_TYPES}")
+        raise UserError(f"unknown task type {task_type!r}; known: {cat.TASK_TYPES}")
 
     def tid(key, suffix=""):
         name = pddl.get(key) or ""
@@ -48,13 +49,13 @@ def task_from_pddl(task_type: str, pddl: dict) -> Task:
             return -1
         name = name + suffix
         if name not in cat.TYPE_ID:
-            raise ValueError(f"pddl_params.{key}={name!r} is not an object type")
+            raise UserError(f"pddl_params.{key}={name!r} is not an object type")
         return cat.TYPE_ID[name]
 
     sliced = bool(pddl.get("object_sliced", False))
     obj = tid("object_target", "Sliced" if sliced else "")
     if obj < 0:
-        raise ValueError("pddl_params.object_target is empty")
+        raise UserError("pddl_params.object_target is empty")
     return Task(task_type=jnp.int32(cat.TASK_ID[task_type]), object_type=jnp.int32(obj),
                 parent_type=jnp.int32(tid("parent_target")),
                 mrecep_type=jnp.int32(tid("mrecep_target")),

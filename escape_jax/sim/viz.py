@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from escape_jax.categories import CLASSES, FLOOR_CLASS, OTHER_CLASS
+from escape_jax.errors import UserError
 
 
 def semantic_palette() -> np.ndarray:
@@ -70,4 +71,4 @@ def save_png(path: str, img) -> None:
     os.makedirs(folder, exist_ok=True)
     out = arr[..., ::-1] if arr.ndim == 3 else arr
     if not cv2.imwrite(path, np.ascontiguousarray(out)):
-        raise OSError(f"could not write {path}")
+        raise UserError(f"could not write {path}: give a writable path ending in .png")

@@ -15,8 +15,10 @@ from pathlib import Path
 import jax
 import orbax.checkpoint as ocp
 
+from escape_jax.errors import UserError
 
-class CheckpointError(ValueError):
+
+class CheckpointError(UserError):
     """A checkpoint is missing, unreadable, or belongs to another configuration."""
 
 

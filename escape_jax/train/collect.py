@@ -21,6 +21,7 @@ from escape_jax.alfred.episode import setup_episode_info
 from escape_jax.alfred.replay import _API_TO_ACTION, resolve_object
 from escape_jax.alfred.scenes import alfred_config, build_plan_scene, plan_model
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.sim import actions as act
 from escape_jax.sim.env import Env
 from escape_jax.train.dataset import record_trajectory, write_records
@@ -131,7 +132,7 @@ def main(split: str, out: str, preset: str, limit: int | None, data=None, layout
     from escape_jax.model.config import MappingConfig
 
     if limit == 0 and not procedural:
-        raise ValueError("nothing to collect: --limit 0 and no --procedural episodes")
+        raise UserError("nothing to collect: --limit 0 and no --procedural episodes")
     m = MappingConfig.preset(preset)
     if limit != 0:
         collect_alfred(split, out, m.image_size, m.grid_size, m.cell, limit, data, layouts, every)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from escape_jax.config import with_overrides
+from escape_jax.errors import UserError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,7 +41,7 @@ class PerceptionTrainConfig:
 
     def __post_init__(self):
         if self.objective not in ("joint", "image"):
-            raise ValueError(f"objective must be 'joint' or 'image', got {self.objective!r}")
+            raise UserError(f"objective must be 'joint' or 'image', got {self.objective!r}")
 
     @classmethod
     def tiny(cls, **kw):
@@ -83,7 +84,7 @@ class MonitorTrainConfig:
 
     def __post_init__(self):
         if self.map_source not in ("predicted", "label"):
-            raise ValueError(f"map_source must be 'predicted' or 'label', got {self.map_source!r}")
+            raise UserError(f"map_source must be 'predicted' or 'label', got {self.map_source!r}")
 
     @classmethod
     def tiny(cls, **kw):
@@ -107,5 +108,5 @@ PRESETS = {"tiny": "tiny", "cpu": "cpu", "paper": "paper"}
 
 def preset(cls, name: str, **kw):
     if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; known: {sorted(PRESETS)}")
+        raise UserError(f"unknown preset {name!r}; known: {sorted(PRESETS)}")
     return getattr(cls, name)(**kw)

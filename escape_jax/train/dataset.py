@@ -23,6 +23,7 @@ import numpy as np
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.progress import Progress
 from escape_jax.sim import actions as act
 from escape_jax.sim import labels as lab
@@ -157,9 +158,9 @@ def read_record(path: str | Path) -> Record:
         old_labels = MONITOR_KEY not in z.files and "monitor" in z.files
         rest = {} if old_labels else {k: z[k] for k in _ARRAYS + (MONITOR_KEY,)}
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise ValueError(f"{path}: not a readable trajectory record ({e})") from None
+        raise UserError(f"{path}: not a readable trajectory record ({e})") from None
     if old_labels:
-        raise ValueError(f"{path}: its monitor labels are of the old kind (the current "
+        raise UserError(f"{path}: its monitor labels are of the old kind (the current "
                          f"subgoal's action, before 2026-12-15); re-collect the dataset with "
                          f"`escape alfred collect`")
     rest["monitor"] = rest.pop(MONITOR_KEY)
@@ -227,7 +228,7 @@ class TrajectoryDataset:
         """Indices of the trajectories with at least `length` frames."""
         idx = np.array([i for i, e in enumerate(self.entries) if e["length"] + 1 >= length], int)
         if not len(idx):
-            raise ValueError(f"no trajectory in {self.root} has {length} frames")
+            raise UserError(f"no trajectory in {self.root} has {length} frames")
         return idx
 
     @staticmethod

@@ -17,6 +17,7 @@ import jax
 import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec as P
 
+from escape_jax.errors import UserError
 from escape_jax.progress import Progress
 from escape_jax.train.checkpoint import Checkpointer
 from escape_jax.train.logs import MetricsLog, plot_curves
@@ -57,14 +58,14 @@ def fit(*, name: str, state, step_fn: Callable, batch_fn: Callable[[int], dict],
     `meta_defaults` stands in for meta keys an older checkpoint lacks (`Checkpointer.restore`)."""
     shard, repl = data_sharding(num_devices)
     if batch % shard.mesh.size:
-        raise ValueError(f"batch {batch} is not divisible by {shard.mesh.size} devices")
+        raise UserError(f"batch {batch} is not divisible by {shard.mesh.size} devices")
     ckpt = Checkpointer(workdir)
     lead = jax.process_index() == 0           # one process writes the log and the curves
     log = MetricsLog(workdir)
     if ckpt.latest_step() is not None:
         if not resume:
             ckpt.close()
-            raise ValueError(f"{workdir} already holds checkpoints; pass --resume or use a new "
+            raise UserError(f"{workdir} already holds checkpoints; pass --resume or use a new "
                              f"workdir")
         state, _, _ = ckpt.restore_latest(state, meta, meta_defaults)
     state = jax.device_put(state, repl)

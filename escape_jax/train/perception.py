@@ -31,6 +31,7 @@ from flax import struct
 from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
 from escape_jax.model.grounding import mask_logits
@@ -100,7 +101,7 @@ def frame_loss(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, rgb, se
     """The image objective of one frame: every class's mask from its class vector and the 2D
     features (no memory), scored like L_img against the true masks."""
     if not mcfg.class_embed:
-        raise ValueError("objective='image' trains the class vectors: needs a mapping config "
+        raise UserError("objective='image' trains the class vectors: needs a mapping config "
                          "with class_embed=True")
     feat = EpisodicSpatialMemory(mcfg).apply(params, normalise_frame(rgb, mcfg.image_size),
                                              method=EpisodicSpatialMemory.pixels)

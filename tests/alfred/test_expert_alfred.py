@@ -1,11 +1,14 @@
 """The expert on ALFRED episodes in ALFRED's style: the plan's instances, viewpoints near them."""
 
+import gzip
+import json
+
 import numpy as np
 
 from escape_jax.alfred.episode import setup_episode_info
 from escape_jax.alfred.replay import resolve_object
 from escape_jax.expert.planner import solve
-from escape_jax.expert.run import alfred_instances
+from escape_jax.expert.run import alfred_instances, alfred_metrics
 from escape_jax.sim.env import Env
 from escape_jax.sim.tasks import task_from_pddl
 
@@ -26,3 +29,11 @@ def test_expert_uses_the_instances_alfred_used(bedroom):
     assert res.success, res.error
     moved = np.flatnonzero(np.any(np.asarray(res.state.obj_pos) != np.asarray(state.obj_pos), -1))
     assert picked <= set(moved.tolist())
+
+
+def test_lines_name_the_data_file_that_was_solved(tmp_path, bedroom):
+    trajs, *_ = bedroom
+    f = tmp_path / "mine.jsonl.gz"
+    f.write_bytes(gzip.compress((json.dumps(trajs[0]) + "\n").encode()))
+    lines = alfred_metrics(data=f)
+    assert [m["split"] for m in lines] == [str(f)] * 2 and lines[0]["n"] == 1

@@ -1,3 +1,4 @@
+import gzip
 import json
 
 import pytest
@@ -43,3 +44,12 @@ def test_replay_rejects_other_resolutions(kitchen):
     from escape_jax.config import with_overrides
     with pytest.raises(ValueError, match="300"):
         replay.replay(trajs, cfg=with_overrides(cfg, resolution=64))
+
+
+def test_lines_name_the_data_file_that_was_replayed(tmp_path, bedroom):
+    trajs, *_ = bedroom
+    f = tmp_path / "mine.jsonl.gz"
+    f.write_bytes(gzip.compress((json.dumps(trajs[0]) + "\n").encode()))
+    rep = replay.run(split="valid_seen", data=f)
+    assert {m["split"] for m in rep["metrics"]} == {str(f)}
+    assert rep["metrics"][0]["n"] == 1

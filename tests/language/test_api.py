@@ -57,6 +57,17 @@ def test_cli(capsys):
     assert api.LOW_CONFIDENCE < 1
 
 
+def test_a_parse_below_the_floor_is_not_understood(capsys):
+    assert cli_parse("asdkjh qwe zzzz") == 1
+    out = capsys.readouterr()
+    assert out.out == "" and "did not understand 'asdkjh qwe zzzz'" in out.err
+    assert cli_parse("asdkjh qwe zzzz", as_json=True) == 1
+    assert json.loads(capsys.readouterr().out)["understood"] is False
+    p = parse("Put a washed apple in the fridge.")
+    assert p.understood and p.to_json()["understood"] is True
+    assert not api.Parse(*[""] * 5, False, api.UNDERSTOOD / 2, (), "goal").understood
+
+
 def test_remembered_counts_training_goals_with_the_same_words():
     goal = episodes(load_trajectories("train", limit=1))[0].goal
     p, q, r = parse_many([goal.upper(), goal, "Put the mug from the microwave into the sink."],
