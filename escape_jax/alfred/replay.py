@@ -34,12 +34,14 @@ from escape_jax.sim import actions as act
 from escape_jax.sim.builder import SceneInfo
 from escape_jax.sim.tasks import goal_conditions, task_from_pddl, visible_objects
 
-_API_TO_ACTION = {"MoveAhead": "MoveAhead_25", "RotateLeft": "RotateLeft_90",
-                  "RotateRight": "RotateRight_90", "LookUp": "LookUp_15", "LookDown": "LookDown_15",
-                  "PickupObject": "PickupObject", "PutObject": "PutObject",
-                  "OpenObject": "OpenObject", "CloseObject": "CloseObject",
-                  "ToggleObjectOn": "ToggleObjectOn", "ToggleObjectOff": "ToggleObjectOff",
-                  "SliceObject": "SliceObject"}
+
+def api_step(api: dict, traj: dict) -> tuple[act.Action, str | None]:
+    """(action, target objectId) of one of the `api_action`s of trajectory `traj`; a THOR call
+    the simulator does not have is a UserError."""
+    a = act.API_ACTION.get(api["action"])
+    if a is None:
+        raise UserError(f"{traj.get('task_id')}: unknown api action {api['action']!r}")
+    return a, api.get("receptacleObjectId" if a == act.Action.PUT else "objectId")
 
 
 def resolve_object(info: SceneInfo, object_id: str) -> int:
@@ -139,15 +141,11 @@ def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult
     state, einfo = setup_episode_info(scene, info, traj, cfg)
     first, ious = None, []
     for i, low in enumerate(traj["plan"]["low_actions"]):
-        api = low["api_action"]
-        name = _API_TO_ACTION.get(api["action"])
-        if name is None:
-            raise UserError(f"{traj.get('task_id')}: unknown api action {api['action']!r}")
-        a = jnp.int32(act.ACTION_ID[name])
-        target = api.get("receptacleObjectId") if name == "PutObject" else api.get("objectId")
-        if act.ACTION_ID[name] not in act.INTERACTIVE:
+        action, target = api_step(low["api_action"], traj)
+        name, a = action.alfred, jnp.int32(action)
+        if not action.interactive:
             state, ok, err = nav(state, a)
-            ok, msg = bool(ok), act.ERRORS[int(err)]
+            ok, msg = bool(ok), act.Error(int(err)).message
         else:
             try:
                 obj = resolve_object(einfo, target)
@@ -165,7 +163,7 @@ def replay_one(scene, info: SceneInfo, traj: dict, cfg: SimConfig) -> TrajResult
                     ious.append((name, sizes.id_type(target),
                                  0.0 if box is None else float(sizes.box_iou(box, rec))))
                 state, ok, err = interact(state, a, jnp.int32(obj), instance)
-                ok, msg = bool(ok), act.ERRORS[int(err)]
+                ok, msg = bool(ok), act.Error(int(err)).message
         if not ok and first is None:
             first = {"index": i, "action": name, "target": target, "error": msg}
     task = task_from_pddl(traj["task_type"], traj["pddl_params"])

@@ -6,11 +6,14 @@ of an interaction is resolved as ALFRED's `va_interact` does: IoU of the mask ag
 instance in the current view's instance image, the held object and non-interactable objects
 left out, the top-IoU object taken, and it must lie within the 1.5 m visibility distance.
 
-Failures follow ALFRED: the state is unchanged, `success` is False and `error` indexes `ERRORS`;
+`Action` is the one table of the actions and `Error` that of their failures. Failures follow
+ALFRED: the state is unchanged, `success` is False and `error` is an `Error` id;
 every action but Stop counts as a step; 10 failures or 1000 steps end the episode.
 """
 
 from __future__ import annotations
+
+import enum
 
 import jax
 import jax.numpy as jnp
@@ -19,46 +22,73 @@ from escape_jax import categories as cat, geometry
 from escape_jax.config import SimConfig
 from escape_jax.sim.state import NO_SHELF, WorldState, cell_of
 
-ACTIONS = (
-    "MoveAhead_25", "RotateLeft_90", "RotateRight_90", "LookUp_15", "LookDown_15",
-    "PickupObject", "PutObject", "OpenObject", "CloseObject",
-    "ToggleObjectOn", "ToggleObjectOff", "SliceObject", "Stop",
-)
-ACTION_ID = {name: i for i, name in enumerate(ACTIONS)}
-(MOVE, ROT_L, ROT_R, LOOK_UP, LOOK_DOWN, PICKUP, PUT, OPEN, CLOSE, TOGGLE_ON, TOGGLE_OFF,
- SLICE, STOP) = range(len(ACTIONS))
-INTERACTIVE = frozenset(range(PICKUP, STOP))
+class Action(enum.IntEnum):
+    """ALFRED's 13 actions in ALFRED's order, the one table of them: the value is the id the
+    step takes, `alfred` ALFRED's name (what `Env.step` takes), `api` THOR's call in ALFRED's
+    trajectories, `interactive` whether it needs a mask. A new action is a row here, its
+    failures in `apply_action`'s `checks` and its effect below them."""
 
-ERRORS = (
-    "",
-    "the episode is over",
-    "MoveAhead blocked: the cell ahead is not navigable",
-    "cannot look up further than -30 degrees",
-    "cannot look down further than 60 degrees",
-    "Bad interact mask: no interactable object under the mask",
-    "the target is farther than the 1.5 m visibility distance",
-    "the target cannot be picked up",
-    "the hand already holds an object",
-    "nothing in hand to put",
-    "the target is not a receptacle",
-    "the receptacle does not accept this object type",
-    "the receptacle is closed",
-    "the target cannot be opened",
-    "the target is already open",
-    "the target is already closed",
-    "the target cannot be toggled",
-    "the target is already on",
-    "the target is already off",
-    "the target cannot be sliced",
-    "the target is already sliced",
-    "slicing needs a Knife or ButterKnife in hand",
-    "unknown action",
-)
-E = {msg: i for i, msg in enumerate(ERRORS)}
-(E_OK, E_DONE, E_BLOCKED, E_LOOK_UP, E_LOOK_DOWN, E_BAD_MASK, E_FAR, E_NOT_PICKUP, E_HAND_FULL,
- E_HAND_EMPTY, E_NOT_RECEP, E_INCOMPATIBLE, E_RECEP_CLOSED, E_NOT_OPENABLE, E_ALREADY_OPEN,
- E_ALREADY_CLOSED, E_NOT_TOGGLE, E_ALREADY_ON, E_ALREADY_OFF, E_NOT_SLICEABLE,
- E_ALREADY_SLICED, E_NO_KNIFE, E_UNKNOWN) = range(len(ERRORS))
+    def __new__(cls, alfred: str, api: str, interactive: bool = False):
+        obj = int.__new__(cls, len(cls.__members__))
+        obj._value_ = len(cls.__members__)
+        obj.alfred, obj.api, obj.interactive = alfred, api, interactive
+        return obj
+
+    MOVE = "MoveAhead_25", "MoveAhead"
+    ROT_L = "RotateLeft_90", "RotateLeft"
+    ROT_R = "RotateRight_90", "RotateRight"
+    LOOK_UP = "LookUp_15", "LookUp"
+    LOOK_DOWN = "LookDown_15", "LookDown"
+    PICKUP = "PickupObject", "PickupObject", True
+    PUT = "PutObject", "PutObject", True
+    OPEN = "OpenObject", "OpenObject", True
+    CLOSE = "CloseObject", "CloseObject", True
+    TOGGLE_ON = "ToggleObjectOn", "ToggleObjectOn", True
+    TOGGLE_OFF = "ToggleObjectOff", "ToggleObjectOff", True
+    SLICE = "SliceObject", "SliceObject", True
+    STOP = "Stop", ""
+
+
+class Error(enum.IntEnum):
+    """Why an action failed; the value is the step's error id, `message` ALFRED's wording."""
+
+    def __new__(cls, message: str):
+        obj = int.__new__(cls, len(cls.__members__))
+        obj._value_ = len(cls.__members__)
+        obj.message = message
+        return obj
+
+    OK = ""
+    DONE = "the episode is over"
+    BLOCKED = "MoveAhead blocked: the cell ahead is not navigable"
+    LOOK_UP = "cannot look up further than -30 degrees"
+    LOOK_DOWN = "cannot look down further than 60 degrees"
+    BAD_MASK = "Bad interact mask: no interactable object under the mask"
+    FAR = "the target is farther than the 1.5 m visibility distance"
+    NOT_PICKUP = "the target cannot be picked up"
+    HAND_FULL = "the hand already holds an object"
+    HAND_EMPTY = "nothing in hand to put"
+    NOT_RECEP = "the target is not a receptacle"
+    INCOMPATIBLE = "the receptacle does not accept this object type"
+    RECEP_CLOSED = "the receptacle is closed"
+    NOT_OPENABLE = "the target cannot be opened"
+    ALREADY_OPEN = "the target is already open"
+    ALREADY_CLOSED = "the target is already closed"
+    NOT_TOGGLE = "the target cannot be toggled"
+    ALREADY_ON = "the target is already on"
+    ALREADY_OFF = "the target is already off"
+    NOT_SLICEABLE = "the target cannot be sliced"
+    ALREADY_SLICED = "the target is already sliced"
+    NO_KNIFE = "slicing needs a Knife or ButterKnife in hand"
+    UNKNOWN = "unknown action"
+
+
+# Views of the two tables, by ALFRED's names.
+ACTIONS = tuple(a.alfred for a in Action)
+ACTION_ID = {a.alfred: a for a in Action}
+API_ACTION = {a.api: a for a in Action if a.api}
+INTERACTIVE = frozenset(a for a in Action if a.interactive)
+ERRORS = tuple(e.message for e in Error)
 
 _HEADING = jnp.array([[0, 1], [1, 0], [0, -1], [-1, 0]], jnp.int32)  # (dx, dz) for yaw/90
 _INTERACTABLE_KEYS = ("pickupable", "receptacle", "openable", "toggleable", "sliceable")
@@ -70,11 +100,6 @@ def _tables():
     out["interactable"] = jnp.asarray(
         sum(t[k].astype(int) for k in _INTERACTABLE_KEYS) > 0)
     return out
-
-
-def target_mask(instance: jax.Array, obj: jax.Array | int) -> jax.Array:
-    """The true mask of object `obj` in an instance image (replay and expert use it)."""
-    return instance == obj
 
 
 def descendants(state: WorldState, root: jax.Array, depth: int = 3) -> jax.Array:
@@ -184,9 +209,17 @@ def _move_with_contents(state: WorldState, obj: jax.Array, new_pos: jax.Array) -
     return state.obj_pos + jnp.where(carried[:, None], delta[None, :], 0.0)
 
 
+def _first_failure(checks) -> jax.Array:
+    """The first error whose condition holds, else Error.OK."""
+    code = jnp.int32(Error.OK)
+    for cond, e in reversed(checks):
+        code = jnp.where(cond, e, code)
+    return code
+
+
 def apply_action(state: WorldState, action: jax.Array, mask: jax.Array, instance: jax.Array,
                  cfg: SimConfig) -> tuple[WorldState, jax.Array, jax.Array]:
-    """One ALFRED step. Returns (new state, success, error index into ERRORS)."""
+    """One ALFRED step. Returns (new state, success, error id: an `Error`)."""
     if mask.shape != instance.shape:
         raise ValueError(f"mask shape {mask.shape} does not match the frame {instance.shape}")
     tb = _tables()
@@ -216,36 +249,31 @@ def apply_action(state: WorldState, action: jax.Array, mask: jax.Array, instance
     is_open = state.obj_open[tgt]
     is_on = state.obj_on[tgt]
 
-    def err(*pairs):
-        """First error whose condition holds, else E_OK."""
-        code = jnp.int32(E_OK)
-        for cond, e in reversed(pairs):
-            code = jnp.where(cond, e, code)
-        return code
-
-    base = [(~found, E_BAD_MASK), (~near, E_FAR)]
-    errs = jnp.stack([
-        err((~can_move, E_BLOCKED)),
-        jnp.int32(E_OK), jnp.int32(E_OK),
-        err((~up_ok, E_LOOK_UP)),
-        err((~down_ok, E_LOOK_DOWN)),
-        err(*base, (~tb["pickupable"][ttype], E_NOT_PICKUP), (has_held, E_HAND_FULL)),
-        err((~has_held, E_HAND_EMPTY), *base, (~tb["receptacle"][ttype], E_NOT_RECEP),
-            (~tb["can_put"][ttype, htype], E_INCOMPATIBLE),
-            (tb["openable"][ttype] & ~is_open, E_RECEP_CLOSED)),
-        err(*base, (~tb["openable"][ttype], E_NOT_OPENABLE), (is_open, E_ALREADY_OPEN)),
-        err(*base, (~tb["openable"][ttype], E_NOT_OPENABLE), (~is_open, E_ALREADY_CLOSED)),
-        err(*base, (~tb["toggleable"][ttype], E_NOT_TOGGLE), (is_on, E_ALREADY_ON)),
-        err(*base, (~tb["toggleable"][ttype], E_NOT_TOGGLE), (~is_on, E_ALREADY_OFF)),
-        err(*base, (~tb["sliceable"][ttype], E_NOT_SLICEABLE),
-            (state.obj_sliced[tgt], E_ALREADY_SLICED),
-            (~(has_held & tb["knife"][htype]), E_NO_KNIFE)),
-        jnp.int32(E_OK),
-    ])
-    known = (action >= 0) & (action < len(ACTIONS))
-    error = jnp.where(state.done, E_DONE,
-                      jnp.where(known, errs[jnp.clip(action, 0, len(ACTIONS) - 1)], E_UNKNOWN))
-    ok = error == E_OK
+    base = [(~found, Error.BAD_MASK), (~near, Error.FAR)]
+    openable, toggleable = tb["openable"][ttype], tb["toggleable"][ttype]
+    checks = {      # each action's failures in the order THOR checks them; absent: cannot fail
+        Action.MOVE: [(~can_move, Error.BLOCKED)],
+        Action.LOOK_UP: [(~up_ok, Error.LOOK_UP)],
+        Action.LOOK_DOWN: [(~down_ok, Error.LOOK_DOWN)],
+        Action.PICKUP: base + [(~tb["pickupable"][ttype], Error.NOT_PICKUP),
+                               (has_held, Error.HAND_FULL)],
+        Action.PUT: [(~has_held, Error.HAND_EMPTY)] + base + [
+            (~tb["receptacle"][ttype], Error.NOT_RECEP),
+            (~tb["can_put"][ttype, htype], Error.INCOMPATIBLE),
+            (openable & ~is_open, Error.RECEP_CLOSED)],
+        Action.OPEN: base + [(~openable, Error.NOT_OPENABLE), (is_open, Error.ALREADY_OPEN)],
+        Action.CLOSE: base + [(~openable, Error.NOT_OPENABLE), (~is_open, Error.ALREADY_CLOSED)],
+        Action.TOGGLE_ON: base + [(~toggleable, Error.NOT_TOGGLE), (is_on, Error.ALREADY_ON)],
+        Action.TOGGLE_OFF: base + [(~toggleable, Error.NOT_TOGGLE), (~is_on, Error.ALREADY_OFF)],
+        Action.SLICE: base + [(~tb["sliceable"][ttype], Error.NOT_SLICEABLE),
+                              (state.obj_sliced[tgt], Error.ALREADY_SLICED),
+                              (~(has_held & tb["knife"][htype]), Error.NO_KNIFE)],
+    }
+    errs = jnp.stack([_first_failure(checks.get(a, [])) for a in Action])
+    known = (action >= 0) & (action < len(Action))
+    error = jnp.where(state.done, Error.DONE,
+                      jnp.where(known, errs[jnp.clip(action, 0, len(Action) - 1)], Error.UNKNOWN))
+    ok = error == Error.OK
 
     def when(a, new, old):
         """Take `new` if the chosen action is `a` and it succeeded."""
@@ -257,44 +285,49 @@ def apply_action(state: WorldState, action: jax.Array, mask: jax.Array, instance
     # pickup / put
     placed = _placement(state, tgt, jnp.maximum(held, 0), instance, cfg)
     put_pos = _move_with_contents(state, jnp.maximum(held, 0), placed)
-    obj_pos = when(PUT, put_pos, state.obj_pos)
+    obj_pos = when(Action.PUT, put_pos, state.obj_pos)
     held_mask = idx == held
-    obj_parent = when(PICKUP, jnp.where(one, -1, state.obj_parent), state.obj_parent)
-    obj_parent = when(PUT, jnp.where(held_mask, tgt, obj_parent), obj_parent)
-    new_held = when(PICKUP, tgt, when(PUT, jnp.int32(-1), held))
+    obj_parent = when(Action.PICKUP, jnp.where(one, -1, state.obj_parent), state.obj_parent)
+    obj_parent = when(Action.PUT, jnp.where(held_mask, tgt, obj_parent), obj_parent)
+    new_held = when(Action.PICKUP, tgt, when(Action.PUT, jnp.int32(-1), held))
 
     # open / close, cool on closing a fridge
-    obj_open = when(OPEN, state.obj_open | one, state.obj_open)
-    obj_open = when(CLOSE, obj_open & ~one, obj_open)
-    cooled = when(CLOSE, state.cooled | (contents & (ttype == cat.TYPE_ID["Fridge"])), state.cooled)
+    obj_open = when(Action.OPEN, state.obj_open | one, state.obj_open)
+    obj_open = when(Action.CLOSE, obj_open & ~one, obj_open)
+    cooled = when(Action.CLOSE, state.cooled | (contents & (ttype == cat.TYPE_ID["Fridge"])),
+                  state.cooled)
 
     # toggles, heat in a microwave, clean under a faucet
-    obj_on = when(TOGGLE_ON, state.obj_on | one, state.obj_on)
-    obj_on = when(TOGGLE_OFF, obj_on & ~one, obj_on)
-    heated = when(TOGGLE_ON, state.heated | (contents & (ttype == cat.TYPE_ID["Microwave"])),
-                  state.heated)
+    obj_on = when(Action.TOGGLE_ON, state.obj_on | one, state.obj_on)
+    obj_on = when(Action.TOGGLE_OFF, obj_on & ~one, obj_on)
+    heated = when(Action.TOGGLE_ON,
+                  state.heated | (contents & (ttype == cat.TYPE_ID["Microwave"])), state.heated)
     basin = sc.basin_of[tgt]
     washed = descendants(state, basin) & (basin >= 0) & (ttype == cat.TYPE_ID["Faucet"])
-    cleaned = when(TOGGLE_ON, state.cleaned | washed, state.cleaned)
-    obj_dirty = when(TOGGLE_ON, state.obj_dirty & ~washed, state.obj_dirty)
+    cleaned = when(Action.TOGGLE_ON, state.cleaned | washed, state.cleaned)
+    obj_dirty = when(Action.TOGGLE_ON, state.obj_dirty & ~washed, state.obj_dirty)
 
     # slicing: the whole goes away, its slice slots appear where it was
     slices = sc.slice_of == tgt
     slice_pos = state.obj_pos[tgt] + (sc.obj_pos0 - sc.obj_pos0[tgt])
-    obj_active = when(SLICE, (state.obj_active & ~one) | slices, state.obj_active)
-    obj_sliced = when(SLICE, state.obj_sliced | one, state.obj_sliced)
-    obj_pos = when(SLICE, jnp.where(slices[:, None], slice_pos, obj_pos), obj_pos)
-    obj_parent = when(SLICE, jnp.where(slices, state.obj_parent[tgt], obj_parent), obj_parent)
+    obj_active = when(Action.SLICE, (state.obj_active & ~one) | slices, state.obj_active)
+    obj_sliced = when(Action.SLICE, state.obj_sliced | one, state.obj_sliced)
+    obj_pos = when(Action.SLICE, jnp.where(slices[:, None], slice_pos, obj_pos), obj_pos)
+    obj_parent = when(Action.SLICE, jnp.where(slices, state.obj_parent[tgt], obj_parent),
+                      obj_parent)
 
     # navigation updates
-    agent_xz = when(MOVE, moved_xz, state.agent_xz)
-    yaw = when(ROT_L, (state.yaw + 270) % 360, when(ROT_R, (state.yaw + 90) % 360, state.yaw))
-    horizon = when(LOOK_UP, state.horizon - 15, when(LOOK_DOWN, state.horizon + 15, state.horizon))
+    agent_xz = when(Action.MOVE, moved_xz, state.agent_xz)
+    yaw = when(Action.ROT_L, (state.yaw + 270) % 360,
+               when(Action.ROT_R, (state.yaw + 90) % 360, state.yaw))
+    horizon = when(Action.LOOK_UP, state.horizon - 15,
+                   when(Action.LOOK_DOWN, state.horizon + 15, state.horizon))
 
-    counted = ~state.done & (action != STOP)
+    counted = ~state.done & (action != Action.STOP)
     t = state.t + counted.astype(jnp.int32)
     fails = state.fails + (counted & ~ok).astype(jnp.int32)
-    done = state.done | (ok & (action == STOP)) | (t >= cfg.max_steps) | (fails >= cfg.max_fails)
+    done = (state.done | (ok & (action == Action.STOP)) | (t >= cfg.max_steps)
+            | (fails >= cfg.max_fails))
     new = state.replace(
         obj_pos=obj_pos, obj_active=obj_active, obj_parent=obj_parent, obj_open=obj_open,
         obj_on=obj_on, obj_sliced=obj_sliced, obj_dirty=obj_dirty, heated=heated, cooled=cooled,

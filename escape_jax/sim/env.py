@@ -75,19 +75,20 @@ class Env:
     def render(self, state: WorldState):
         return self._render(state)
 
-    def action_id(self, action: str | int) -> int:
+    def action_id(self, action: str | int) -> act.Action:
+        """The table's row for ALFRED's name or an id."""
         if isinstance(action, str):
             if action not in act.ACTION_ID:
                 raise UserError(f"unknown action {action!r}; known: {act.ACTIONS}")
             return act.ACTION_ID[action]
-        if not 0 <= int(action) < len(act.ACTIONS):
-            raise UserError(f"unknown action id {action}; 0..{len(act.ACTIONS) - 1}")
-        return int(action)
+        if not 0 <= int(action) < len(act.Action):
+            raise UserError(f"unknown action id {action}; 0..{len(act.Action) - 1}")
+        return act.Action(int(action))
 
-    def _mask(self, action: int, mask) -> jax.Array:
+    def _mask(self, action: act.Action, mask) -> jax.Array:
         if mask is None:
-            if action in act.INTERACTIVE:
-                raise UserError(f"{act.ACTIONS[action]} needs an interaction mask")
+            if action.interactive:
+                raise UserError(f"{action.alfred} needs an interaction mask")
             return jnp.zeros(self.image_shape, bool)
         mask = jnp.asarray(mask)
         if mask.shape != self.image_shape:
@@ -101,7 +102,7 @@ class Env:
         a = self.action_id(action)
         m = self._mask(a, mask)
         new, new_frame, ok, err = self._step(state, frame, jnp.int32(a), m)
-        info = StepInfo(success=bool(ok), error=act.ERRORS[int(err)], done=bool(new.done),
+        info = StepInfo(success=bool(ok), error=act.Error(int(err)).message, done=bool(new.done),
                         t=int(new.t))
         return new, new_frame, info
 

@@ -497,13 +497,6 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
     return mapped
 
 
-def candidate_counts(prims: Primitives, cam: Camera, cfg: SimConfig) -> jax.Array:
-    """i32[]: boxes meeting the view frustum (what the fast path works on), for benchmarks."""
-    lo, hi, _ = _to_yawed(prims, cam)
-    tan_half = math.tan(math.radians(cfg.fov_deg) / 2.0)
-    return jnp.sum(_visible_boxes(prims, cam) & _in_frustum(lo, hi, cam.horizon, tan_half))
-
-
 def render_state(state: WorldState, cfg: SimConfig) -> Frame:
     """The agent's current view of `state` (primitives + camera + fast render)."""
     sc = state.scene

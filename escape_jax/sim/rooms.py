@@ -108,9 +108,6 @@ class Recep:
     front: int | None = None
 
 
-Made = list  # of Recep
-
-
 def _openable(sb, typ, slot, a, b, v_a, v_b, y0, y1, made, clearance=None):
     lo, hi = slot.box(a, b, v_a, v_b, y0, y1)
     idx = add_openable(sb, typ, lo, hi, slot.front)

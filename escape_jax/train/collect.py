@@ -18,7 +18,7 @@ from pathlib import Path
 from escape_jax import categories as cat
 from escape_jax.alfred import data as adata
 from escape_jax.alfred.episode import setup_episode_info
-from escape_jax.alfred.replay import _API_TO_ACTION, resolve_object
+from escape_jax.alfred.replay import api_step, resolve_object
 from escape_jax.alfred.scenes import alfred_config, build_plan_scene, plan_model
 from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
@@ -32,11 +32,9 @@ def expert_steps(traj: dict, info) -> list[tuple[int, int, int, int]]:
     lows = traj["plan"]["low_actions"]
     parsed = []
     for low in lows:
-        api = low["api_action"]
-        a = act.ACTION_ID[_API_TO_ACTION[api["action"]]]
-        oid = api.get("receptacleObjectId") if a == act.PUT else api.get("objectId")
+        a, oid = api_step(low["api_action"], traj)
         target = -1
-        if a in act.INTERACTIVE and oid:
+        if a.interactive and oid:
             try:
                 target = resolve_object(info, oid)
             except KeyError:
@@ -44,7 +42,7 @@ def expert_steps(traj: dict, info) -> list[tuple[int, int, int, int]]:
         parsed.append((a, target, low["high_idx"]))
     steps = []
     for i, (a, target, hi) in enumerate(parsed):
-        sub_a, sub_c = act.STOP, cat.OTHER_CLASS
+        sub_a, sub_c = act.Action.STOP, cat.OTHER_CLASS
         for a2, t2, h2 in parsed[i:]:
             if h2 != hi:
                 break
@@ -94,7 +92,7 @@ def planner_steps(actions, targets, types) -> list[tuple[int, int, int, int]]:
         if a in act.INTERACTIVE and t >= 0:
             steps.append((a, t, a, cat.class_of_type(types[t])))
         else:
-            steps.append((a, -1, act.STOP, cat.OTHER_CLASS))
+            steps.append((a, -1, act.Action.STOP, cat.OTHER_CLASS))
     return steps
 
 

@@ -112,7 +112,7 @@ def record_trajectory(env, state: WorldState, steps, meta: dict, grid: int = 100
         acts.append(a), tgts.append(target), oks.append(info.success)
         if info.done:
             break
-    last = subs[-1] if subs else (act.STOP, cat.OTHER_CLASS)
+    last = subs[-1] if subs else (act.Action.STOP, cat.OTHER_CLASS)
     observe(state, frame, last)
     return Record(
         meta=dict(meta), scene={k: np.asarray(getattr(state.scene, k)) for k in _SCENE},
@@ -165,21 +165,6 @@ def read_record(path: str | Path) -> Record:
                          f"`escape alfred collect`")
     rest["monitor"] = rest.pop(MONITOR_KEY)
     return Record(meta=meta, scene=scene, dynamic=dynamic, **rest)
-
-
-def rebuild_index(root: str | Path) -> int:
-    """Rewrite `index.jsonl` from the record files themselves (after an interrupted writer);
-    unreadable files are left out. Returns the number of records indexed."""
-    root = Path(root)
-    rows = []
-    for f in sorted(root.glob("[0-9]*.npz")):
-        try:
-            rec = read_record(f)
-        except ValueError:
-            continue
-        rows.append(json.dumps({"file": f.name, "length": rec.length, **rec.meta}))
-    (root / "index.jsonl").write_text("".join(r + "\n" for r in rows))
-    return len(rows)
 
 
 class TrajectoryDataset:

@@ -16,6 +16,18 @@ def do(state, action, obj=None):
     return new, bool(ok), A.ERRORS[int(err)]
 
 
+def test_the_action_table_keeps_alfreds_names_order_and_ids():
+    """Datasets store actions and errors by id: the table's order is part of the format."""
+    assert A.ACTIONS == ("MoveAhead_25", "RotateLeft_90", "RotateRight_90", "LookUp_15",
+                         "LookDown_15", "PickupObject", "PutObject", "OpenObject", "CloseObject",
+                         "ToggleObjectOn", "ToggleObjectOff", "SliceObject", "Stop")
+    assert [int(a) for a in A.Action] == list(range(13)) and A.ACTION_ID["Stop"] == 12
+    assert sorted(A.INTERACTIVE) == list(range(A.Action.PICKUP, A.Action.STOP))
+    assert A.API_ACTION["MoveAhead"] is A.Action.MOVE and A.Action.STOP not in A.API_ACTION.values()
+    assert A.Error(0).message == "" and A.ERRORS[A.Error.UNKNOWN] == "unknown action"
+    assert len(set(A.ERRORS)) == len(A.Error) == 23
+
+
 def test_navigation_moves_and_blocks():
     st, _, _ = kitchen_state(xz=(1.0, 2.0), yaw=0)
     st, ok, _ = do(st, "MoveAhead_25")

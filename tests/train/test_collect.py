@@ -6,17 +6,19 @@ import pytest
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
 from escape_jax.sim import actions as act
+from escape_jax.sim.actions import Action
 from escape_jax.train.collect import collect_procedural, main, planner_steps
 from escape_jax.train.dataset import TrajectoryDataset, batched_renderer
 
 
 def test_planner_steps_label_interactions_with_themselves_and_walking_with_none():
     types = ["", "Apple", "Fridge"]
-    rows = planner_steps([("MoveAhead_25", None), ("OpenObject", "m"), (act.PUT, "m"),
+    rows = planner_steps([("MoveAhead_25", None), ("OpenObject", "m"), (Action.PUT, "m"),
                           ("LookDown_15", None)], [-1, 2, 2, -1], types)
     fridge = cat.class_of_type("Fridge")
-    assert rows == [(act.MOVE, -1, act.STOP, cat.OTHER_CLASS), (act.OPEN, 2, act.OPEN, fridge),
-                    (act.PUT, 2, act.PUT, fridge), (act.LOOK_DOWN, -1, act.STOP, cat.OTHER_CLASS)]
+    assert rows == [(Action.MOVE, -1, Action.STOP, cat.OTHER_CLASS),
+                    (Action.OPEN, 2, Action.OPEN, fridge), (Action.PUT, 2, Action.PUT, fridge),
+                    (Action.LOOK_DOWN, -1, Action.STOP, cat.OTHER_CLASS)]
 
 
 def test_collect_procedural_records_the_expert_solution_deterministically(tmp_path):
@@ -29,7 +31,7 @@ def test_collect_procedural_records_the_expert_solution_deterministically(tmp_pa
     inter = np.isin(rec.action, list(act.INTERACTIVE))
     assert inter.any() and (rec.target[inter] >= 0).all() and (rec.target[~inter] == -1).all()
     assert (rec.subgoal[:-1][inter, 0] == rec.action[inter]).all()
-    assert (rec.subgoal[:-1][~inter, 0] == act.STOP).all()
+    assert (rec.subgoal[:-1][~inter, 0] == Action.STOP).all()
     assert rec.scene["obj_type"].shape[0] == 192      # ALFRED scenes' slots: one dataset holds both
     w = ds.window_arrays([(rec, 0)], 4, 24, batched_renderer(SimConfig.default(resolution=32)))
     assert w["rgb"].shape[:2] == (1, 4) and w["map_label"].any()

@@ -3,7 +3,7 @@ import pytest
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
-from escape_jax.sim import actions as A
+from escape_jax.sim.actions import Action
 from escape_jax.sim.env import Env
 from escape_jax.train.dataset import TrajectoryDataset, read_record, record_trajectory, write_records
 from tests.sim.helpers import kitchen_state
@@ -16,9 +16,9 @@ def recorded():
     """(env, record, object slots) of a short toy trajectory, recorded once for the module."""
     env = Env(CFG)
     st, _, o = kitchen_state(xz=(0.75, 1.5), yaw=0, horizon=30)
-    pick = (A.PICKUP, cat.CLASS_ID["Apple"])
-    steps = [(A.MOVE, -1, *pick), (A.MOVE, -1, *pick), (A.PICKUP, o["apple"], *pick),
-             (A.ROT_R, -1, A.PUT, cat.CLASS_ID["Fridge"])]
+    pick = (Action.PICKUP, cat.CLASS_ID["Apple"])
+    steps = [(Action.MOVE, -1, *pick), (Action.MOVE, -1, *pick), (Action.PICKUP, o["apple"], *pick),
+             (Action.ROT_R, -1, Action.PUT, cat.CLASS_ID["Fridge"])]
     return env, record_trajectory(env, st, steps, {"source": "toy"}, grid=24), o
 
 

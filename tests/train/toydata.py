@@ -2,7 +2,7 @@
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
-from escape_jax.sim import actions as A
+from escape_jax.sim.actions import Action
 from escape_jax.sim.env import Env
 from escape_jax.train.dataset import record_trajectory, write_records
 from tests.sim.helpers import kitchen_state
@@ -12,12 +12,12 @@ SIM = SimConfig.tiny(resolution=32)
 
 def write_toy_dataset(root, n: int = 2):
     env = Env(SIM)
-    pick = (A.PICKUP, cat.CLASS_ID["Apple"])
+    pick = (Action.PICKUP, cat.CLASS_ID["Apple"])
     recs = []
     for i in range(n):
         st, _, o = kitchen_state(xz=(0.75 + 0.25 * i, 1.5), yaw=0, horizon=30)
-        steps = [(A.MOVE, -1, *pick), (A.ROT_L, -1, *pick), (A.ROT_R, -1, *pick),
-                 (A.MOVE, -1, *pick), (A.PICKUP, o["apple"], *pick)]
+        steps = [(Action.MOVE, -1, *pick), (Action.ROT_L, -1, *pick), (Action.ROT_R, -1, *pick),
+                 (Action.MOVE, -1, *pick), (Action.PICKUP, o["apple"], *pick)]
         recs.append(record_trajectory(env, st, steps, {"source": "toy", "i": i}, grid=16))
     write_records(root, recs)
     return root
