@@ -203,15 +203,28 @@ def fixed_object_ids(trajs: list[dict], openable: dict) -> dict[str, str]:
             a = low["api_action"]
             add(a.get("objectId"))
             add(a.get("receptacleObjectId"))
-    for cid in coords:                       # only where no known id of that type is near
+    named = dict(found)
+    for cid in coords:
         typ = sizes.id_type(cid)
-        if typ not in MOVABLE and typ in cat.TYPE_ID:
-            found.setdefault(cid, typ)
+        if typ in MOVABLE or typ not in cat.TYPE_ID:
+            continue
+        # A basin's id from the planner's coordinates (their mean) lands up to 0.25 m beside,
+        # and 1 m above, the id the actions name: it is the same basin, and a second one there
+        # would take the puts that its faucet never washes.
+        if typ in cat.BASINS and any(t == typ and _beside(o, cid) for o, t in named.items()):
+            continue
+        found.setdefault(cid, typ)
     out: dict[str, str] = {}
     for oid, typ in sorted(found.items()):   # THOR names some fixtures at two heights
         if not any(t == typ and same_place(o, oid) for o, t in out.items()):
             out[oid] = typ
     return out
+
+
+def _beside(a: str, b: str, reach: float = 0.5) -> bool:
+    """Two objectIds within `reach` metres of each other horizontally."""
+    d = sizes.id_pos(a) - sizes.id_pos(b)
+    return bool(np.hypot(d[0], d[2]) < reach)
 
 
 def same_place(a: str, b: str) -> bool:

@@ -43,8 +43,17 @@ def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
                depth: jax.Array, state: WorldState, origin_xz: jax.Array,
                cfg: SimConfig, cell: float = 0.25) -> jax.Array:
     """The cumulative map label after observing one more frame (bool[G,G,87])."""
+    return update_map_at(map_label, semantic, instance, depth, state.agent_xz, state.yaw,
+                         state.horizon, origin_xz, cfg, cell)
+
+
+def update_map_at(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
+                  depth: jax.Array, xz, yaw, horizon, origin_xz: jax.Array,
+                  cfg: SimConfig, cell: float = 0.25) -> jax.Array:
+    """`update_map` from a camera pose given as numbers: the agent's oracle perception lifts
+    the true depth with its own dead-reckoned pose in its own start frame."""
     g = map_label.shape[0]
-    pts = lift_pixels(depth, state.agent_xz, state.yaw, state.horizon, cfg)
+    pts = lift_pixels(depth, jnp.asarray(xz, jnp.float32), yaw, horizon, cfg)
     idx = geometry.cell_index(pts[..., [0, 2]], g, cell, origin_xz)            # [H,W,2]
     ok = (instance >= 0) & jnp.all((idx >= 0) & (idx < g), -1)
     flat = (jnp.clip(idx[..., 0], 0, g - 1) * g + jnp.clip(idx[..., 1], 0, g - 1)) * cat.NUM_CLASSES

@@ -1,0 +1,116 @@
+"""The agent's navigation on its own map: navigable cells, collision memory, routes, facing.
+
+Everything is in the agent's start frame on the memory grid (G x G cells of `cell` metres,
+cell (G//2, G//2) the start). A cell is navigable when the map says Floor and nothing else
+there (paper 3.3), or the agent has stood on it; a cell where a MoveAhead failed is an
+obstacle for the rest of the episode (FILM's and DISCO's collision memory). Routes are the
+project's one BFS (`expert.nav`) over (cell, heading) poses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from escape_jax.expert import nav as navlib
+
+
+class NavMap:
+    """Cells stood on and cells bumped into, combined with the map's own navigable cells."""
+
+    def __init__(self, grid: int, blind: int = 4):
+        self.grid = grid
+        self.blind = blind
+        self.visited = np.zeros((grid, grid), bool)
+        self.blocked = np.zeros((grid, grid), bool)
+        self.navigable = np.zeros((grid, grid), bool)
+
+    def cell(self, ix: int, iz: int) -> tuple[int, int]:
+        """Memory cell of a pose's (ix, iz) cell offsets from the start."""
+        return ix + self.grid // 2, iz + self.grid // 2
+
+    def inside(self, c) -> bool:
+        return 0 <= c[0] < self.grid and 0 <= c[1] < self.grid
+
+    def stand(self, c) -> None:
+        if self.inside(c):
+            self.visited[c] = True
+            self.blocked[c] = False
+
+    def bump(self, c) -> None:
+        if self.inside(c):
+            self.blocked[c] = True
+
+    def update(self, map_navigable: np.ndarray, known: np.ndarray) -> np.ndarray:
+        """bool[G, G]: what the agent may walk on now, given the map's navigable cells and
+        the cells it knows anything about. Unknown cells within `blind` cells of a cell
+        stood on count as free: the camera first sees the floor 0.42 m ahead looking 45
+        degrees down (0.91 m at 30), so the cells around the agent are never mapped, while
+        what would block it there stands tall enough to be; walking looking down maps every
+        cell before the agent enters it, and a cell mapped as an obstacle leaves the route."""
+        band = _grow(self.visited, self.blind) & ~np.asarray(known, bool)
+        self.navigable = (np.asarray(map_navigable, bool) | self.visited | band) & ~self.blocked
+        return self.navigable
+
+    def route(self, start: tuple[int, int, int], goals: np.ndarray):
+        """(actions, goal pose) of a shortest route to any of the `goals` cells, or None."""
+        if not goals.any():
+            return None
+        dist = navlib.bfs(self.navigable, start, goals)
+        goal = navlib.nearest(dist, goals)
+        if goal is None:
+            return None
+        return navlib.path_to(self.navigable, dist, goal), goal
+
+    def still_open(self, start: tuple[int, int, int], actions) -> bool:
+        """Whether every MoveAhead of a planned route still lands on a navigable cell."""
+        x, z, k = start
+        for a in actions:
+            if a == navlib.MOVE:
+                dx, dz = navlib.HEADING[k]
+                x, z = x + dx, z + dz
+                if not (self.inside((x, z)) and self.navigable[x, z]):
+                    return False
+            elif a == navlib.LEFT:
+                k = (k + 3) % 4
+            elif a == navlib.RIGHT:
+                k = (k + 1) % 4
+        return True
+
+
+def _grow(a: np.ndarray, r: int) -> np.ndarray:
+    """a dilated by a disk of radius r cells."""
+    k = (disk(2 * r + 1, (r, r), r)).astype(np.uint8)
+    return cv2.dilate(a.astype(np.uint8), k).astype(bool)
+
+
+def disk(grid: int, centre, radius_cells: float) -> np.ndarray:
+    """bool[G, G]: cells whose centre lies within `radius_cells` of `centre`'s."""
+    ix, iz = np.meshgrid(np.arange(grid), np.arange(grid), indexing="ij")
+    return (ix - centre[0]) ** 2 + (iz - centre[1]) ** 2 <= radius_cells ** 2 + 1e-9
+
+
+def frontier(navigable: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """bool[G, G]: navigable cells next to a cell the map knows nothing about."""
+    unknown = ~known
+    near = np.zeros_like(unknown)
+    near[1:] |= unknown[:-1]
+    near[:-1] |= unknown[1:]
+    near[:, 1:] |= unknown[:, :-1]
+    near[:, :-1] |= unknown[:, 1:]
+    return navigable & near
+
+
+def facing_yaw(frm, to) -> int:
+    """The yaw (multiple of 90) closest to the bearing from cell `frm` to cell `to`."""
+    bearing = math.degrees(math.atan2(to[0] - frm[0], to[1] - frm[1]))   # 0 = +z, 90 = +x
+    return int(round(bearing / 90.0)) % 4 * 90
+
+
+def turn_actions(yaw_from: int, yaw_to: int) -> list[str]:
+    """RotateLeft/RotateRight steps from one yaw to another (the shorter way; right on ties)."""
+    d = (yaw_to - yaw_from) % 360
+    return {0: [], 90: [navlib.RIGHT], 180: [navlib.RIGHT] * 2, 270: [navlib.LEFT]}[d]
+

@@ -1,0 +1,198 @@
+"""What the agent sees through: every perception source behind one batched signature.
+
+    step(perception_state, frames, poses, last_ok, classes, world) -> (perception_state, View)
+
+B episodes in flight are one batch: `frames` is the simulator's batched `Frame`, `poses`
+f32[B, 4] the agent's own dead-reckoned poses (x, z, yaw, horizon) in its start frame (the
+memory's origin), `classes` i32[B, K] the map classes whose maps and masks the policy asks for
+(-1: none). The jitted part is one function of the whole batch; the View it returns is
+transferred to the host once per step and holds only what a policy reads:
+
+  navigable  bool[B, G, G]   Floor is the only class above threshold (paper 3.3)
+  obstacle   bool[B, G, G]   some class other than Floor above threshold
+  top        u8[B, G, G]     the most likely class of a cell above threshold, 255 for none
+  class_map  f32[B, K, G, G] the asked classes' map probabilities
+  masks      bool[B, K, H, W] the asked classes' interaction masks at the frame's resolution
+  manipulable f32[B, 87]     the monitor's "manipulable here" probabilities
+
+Sources (`--perception`):
+  escape    ESCAPE itself: `mapping_step` over the Memory pytree, masks from memory-driven
+            grounding (upsampled to the frame, logit > 0), the reactive local monitor on the
+            frame and the predicted map's egocentric crop; reads the RGB frame only.
+  gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
+  oracle    the true depth and semantic image lifted into the same grid exactly as the map
+            label is built (`sim.labels`), true masks, the true manipulable vector (which
+            reads the world state: distances and what may be interacted with). The policy's
+            upper bound, never ESCAPE's own row.
+`world` (the batched WorldState) is passed to every source; only `oracle` reads it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from escape_jax import categories as cat
+from escape_jax.config import SimConfig
+
+SOURCES = ("escape", "gt-masks", "oracle")
+THRESHOLD = 0.5
+
+
+@struct.dataclass
+class View:
+    navigable: Any
+    obstacle: Any
+    top: Any
+    class_map: Any
+    masks: Any
+    manipulable: Any
+
+    def lane(self, i: int) -> "View":
+        """One episode's view (host arrays)."""
+        return jax.tree.map(lambda a: a[i], self)
+
+
+def _summary(probs, classes, masks, manip) -> View:
+    """One lane's View from its map probabilities f32[G, G, 87], asked classes i32[K], masks
+    bool[K, H, W] and manipulable f32[87]."""
+    on = probs > THRESHOLD
+    floor = on[..., cat.FLOOR_CLASS]
+    others = jnp.any(on.at[..., cat.FLOOR_CLASS].set(False), -1)
+    best = jnp.argmax(jnp.where(on, probs, -1.0), -1)
+    top = jnp.where(jnp.any(on, -1), best, 255).astype(jnp.uint8)
+    asked = classes >= 0
+    cmap = jnp.moveaxis(probs[..., jnp.maximum(classes, 0)], -1, 0) * asked[:, None, None]
+    return View(navigable=floor & ~others, obstacle=others, top=top, class_map=cmap,
+                masks=masks & asked[:, None, None], manipulable=manip)
+
+
+def _true_masks(semantic, classes):
+    return semantic[None] == classes[:, None, None]
+
+
+@dataclasses.dataclass(frozen=True)
+class Perception:
+    """A source, its static settings and its parameters; `init`/`reset` make its state."""
+
+    name: str
+    sim: SimConfig
+    grid: int = 100
+    cell: float = 0.25
+    params: Any = dataclasses.field(default=None, compare=False, repr=False)
+
+    @property
+    def is_oracle(self) -> bool:
+        return self.name == "oracle"
+
+    @property
+    def gt_masks(self) -> bool:
+        return self.name in ("oracle", "gt-masks")
+
+    def init(self, batch: int):
+        """The perception state of `batch` fresh episodes."""
+        one = self._fresh()
+        return jax.tree.map(lambda a: jnp.broadcast_to(a, (batch,) + a.shape), one)
+
+    def reset(self, state, lane: int):
+        """`state` with episode `lane` started afresh."""
+        return _set_lane(state, lane, self._fresh())
+
+    def _fresh(self):
+        if self.is_oracle:
+            return jnp.zeros((self.grid, self.grid, cat.NUM_CLASSES), bool)
+        from escape_jax import mapping
+        return mapping.init_memory(self.params["mapping"], self.params["mcfg"])
+
+    def step(self, state, frames, poses, last_ok, classes, world):
+        """(state, View on the host) after one more frame per episode."""
+        if self.is_oracle and world is None:
+            raise ValueError("the oracle perception reads the world state: pass world=")
+        fn = _oracle_step(self.sim, self.cell) if self.is_oracle else _escape_step(
+            self.sim, self.params["mcfg"], self.params["moncfg"], self.cell, self.gt_masks)
+        state, view = fn(self.params_tree(), state, frames, jnp.asarray(poses, jnp.float32),
+                         jnp.asarray(last_ok, bool), jnp.asarray(classes, jnp.int32), world)
+        return state, jax.device_get(view)
+
+    def params_tree(self):
+        if self.is_oracle:
+            return {}
+        return {"mapping": self.params["mapping"], "monitor": self.params["monitor"]}
+
+
+@jax.jit
+def _set_lane(state, lane, one):
+    return jax.tree.map(lambda a, b: a.at[lane].set(b), state, one)
+
+
+@functools.lru_cache(maxsize=None)
+def _oracle_step(sim: SimConfig, cell: float):
+    from escape_jax.sim.labels import monitor_label, update_map_at
+
+    def one(m, frame, pose, classes, world):
+        m = update_map_at(m, frame.semantic, frame.instance, frame.depth, pose[:2], pose[2],
+                          pose[3], jnp.zeros(2), sim, cell)
+        manip = monitor_label(world, frame.instance, sim).astype(jnp.float32)
+        return m, _summary(m.astype(jnp.float32), classes,
+                           _true_masks(frame.semantic, classes), manip)
+
+    def step(params, state, frames, poses, last_ok, classes, world):
+        del params, last_ok
+        return jax.vmap(one)(state, frames, poses, classes, world)
+
+    return jax.jit(step)
+
+
+@functools.lru_cache(maxsize=None)
+def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool):
+    from escape_jax import mapping
+    from escape_jax.model.esm import normalise_frame
+    from escape_jax.model.monitor import Monitor
+    from escape_jax.train.monitor import agent_crop
+
+    size = sim.resolution
+    monitor = Monitor(width=moncfg.width)
+
+    def one(params, mem, frame, pose, classes):
+        mem, out = mapping.mapping_step(params["mapping"], mem,
+                                        mapping.Observation(rgb=frame.rgb, pose=pose))
+        probs = jax.nn.sigmoid(out.map_logits)
+        if gt_masks:
+            masks = _true_masks(frame.semantic, classes)
+        else:
+            masks = mapping.grounding(params["mapping"], mem, out, jnp.maximum(classes, 0),
+                                      size=size) > 0
+        crop = agent_crop(probs, pose, moncfg.crop, cell)
+        x = normalise_frame(frame.rgb, moncfg.image_size)
+        manip = jax.nn.sigmoid(monitor.apply(params["monitor"], x[None], crop[None])[0])
+        return mem, _summary(probs, classes, masks, manip)
+
+    def step(params, state, frames, poses, last_ok, classes, world):
+        del last_ok, world
+        return jax.vmap(lambda m, f, p, c: one(params, m, f, p, c))(state, frames, poses, classes)
+
+    return jax.jit(step)
+
+
+def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None) -> Perception:
+    """A source by name; escape and gt-masks load the shipped (or given) checkpoints."""
+    if name not in SOURCES:
+        raise ValueError(f"unknown perception {name!r}; known: {', '.join(SOURCES)}")
+    if name == "oracle":
+        return Perception(name, sim)
+    from escape_jax.eval.run_perception import load_monitor, load_perception
+
+    mparams, mcfg, _ = load_perception(perception_dir)
+    monparams, moncfg = load_monitor(monitor_dir)
+    return Perception(name, sim, mcfg.grid_size, mcfg.cell,
+                      {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg})
+
+
+def numpy_view(view: View) -> View:
+    return jax.tree.map(np.asarray, view)

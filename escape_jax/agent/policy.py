@@ -1,0 +1,537 @@
+"""The Adaptive Execution Policy (paper 3.3): explore, approach, interact, fall back.
+
+Thin Python over NumPy, one instance per episode. A step is
+
+    policy.observe(last_ok)        the last action's success flag moves the pose, ends subgoals
+    classes = policy.wants()       the classes whose maps and masks the next View must hold
+    action, mask = policy.decide(view)
+
+so that perception maps each frame at the pose the agent believes it was taken from. What it
+does with the View (the map's navigable cells, the asked classes' maps and masks, the
+monitor's vector):
+
+  scan       four 90-degree turns at the start at `scan_horizon` (30: the top of the view is
+             level, so a microwave over the stove shows), then walking at `walk_horizon` (45)
+  explore    random navigable destinations (those next to unmapped cells first), BFS routes,
+             until the current subgoal's target class shows in the map; a look around at each
+  approach   the target's most probable cell, the navigable cells within `reach` of it, a
+             BFS route to the nearest; on arrival, turn to it and tilt to the horizon ALFRED's
+             expert uses for that type, then look up and down around it
+  preempt    the reactive local monitor is read every step: when it says a target class is
+             manipulable here and its mask is in view, the plan is dropped and the agent
+             interacts now (`aep=False`: only at the end of a route, the paper's "w/o AEP")
+  fall back  a failed interaction marks the cell it was tried from; the target is tried from
+             another cell, then the next-best target cell, while exploration resumes when no
+             target is left; an Open, Close or ToggleOff that fails twice is skipped (the
+             receptacle was probably in that state already)
+  search     a PickupObject target still unseen after `explore_budget` destinations is looked
+             for inside the closed receptacles of the map (opened, looked into, closed again)
+  give up    Stop after `give_up_after` destinations
+
+It never reads the world: only Views, its own integrated pose and the success flags.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+
+import cv2
+import numpy as np
+
+from escape_jax import categories as cat
+from escape_jax.agent.navigation import NavMap, disk, facing_yaw, frontier, turn_actions
+from escape_jax.agent.perception import THRESHOLD
+from escape_jax.agent.pose import START_HORIZON, Pose
+from escape_jax.agent.priors import interaction_horizon
+from escape_jax.expert import nav as navlib
+
+MOVE, STOP = navlib.MOVE, "Stop"
+SKIPPABLE = ("OpenObject", "CloseObject", "ToggleObjectOff")
+SEARCHED = np.array([cat.CLASS_ID[t] for t in ("Fridge", "Cabinet", "Drawer", "Microwave",
+                                                "Safe")])
+ALTERNATES = {"Knife": "ButterKnife", "ButterKnife": "Knife"}   # either slices
+K = 3   # classes asked of perception per step
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyConfig:
+    aep: bool = True
+    grid: int = 100
+    cell: float = 0.25
+    walk_horizon: int = 45
+    scan_horizon: int = 30        # the initial scan and the look-arounds: high things show
+    reach: float = 1.0            # metres from the target cell a stand may be (paper: 1 m)
+    explore_min: float = 1.5      # metres: exploration destinations at least this far
+    explore_turns: int = 3        # RotateRight at each exploration destination
+    explore_budget: int = 8       # destinations before closed receptacles are searched
+    give_up_after: int = 40       # destinations in all before the agent stops
+    look_offsets: tuple[int, ...] = (0, -15, 15, -30)  # around the type's horizon, in turn
+    stands_per_target: int = 2    # failed stands before a target cell is given up
+    skip_after: int = 2           # failures of an Open/Close/ToggleOff before it is skipped
+    min_mask_px: int = 20         # smallest mask component worth acting on (at 300 x 300)
+    horizon_min: int = -30
+    horizon_max: int = 60
+
+    def __post_init__(self):
+        if self.grid < 8 or self.cell <= 0 or self.reach <= 0:
+            raise ValueError(f"grid >= 8, cell > 0 and reach > 0 needed; got {self.grid}, "
+                             f"{self.cell}, {self.reach}")
+
+
+def class_of(type_name: str) -> int:
+    """The map class of a subgoal target type (-1 for none)."""
+    return cat.CLASS_ID.get(type_name, -1)
+
+
+class Policy:
+    """One episode's policy state."""
+
+    def __init__(self, subgoals, cfg: PolicyConfig | None = None, seed: int = 0,
+                 task_type: str = "", start_horizon: int = START_HORIZON):
+        self.cfg = cfg or PolicyConfig()
+        self.subgoals = [(g.action, g.target) for g in subgoals]
+        self.task_type = task_type
+        self.rng = np.random.default_rng(seed)
+        self.pose = Pose(horizon=start_horizon)
+        self.nav = NavMap(self.cfg.grid)
+        self.nav.stand(self._cell())
+        g = self.cfg.grid
+        self.k = 0
+        self.queue: collections.deque = collections.deque()
+        self.route: list[str] = []
+        self.route_kind = ""
+        self.target_cell = None
+        self.last = None             # (action, kind) just issued
+        self.asked = (-1,) * K       # the classes the coming View holds
+        self.done, self.ended_by = False, ""
+        self.stats = collections.Counter()
+        self.put_at = None           # the cell the last PutObject aimed at
+        self.put_cells = None        # pick_two: where the first object went
+        self.search = None           # {"cls", "cell", "stage": open | check | close}
+        self.searched = np.zeros((g, g), bool)
+        self.seen = [False] * len(self.subgoals)
+        self.mode = "scan"
+        self._new_subgoal()
+        self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
+        self.queue.extend([navlib.RIGHT] * 4)
+
+    # -- the step ------------------------------------------------------------------------------
+    def subgoal(self):
+        return self.subgoals[self.k] if self.k < len(self.subgoals) else None
+
+    def pose_array(self) -> np.ndarray:
+        return self.pose.array(self.cfg.cell)
+
+    def wants(self) -> tuple[int, ...]:
+        """The K classes the next View must hold: the target and its alternate (or, while
+        searching, the receptacle and the target) and the context class (`_context`)."""
+        if self.search is not None:
+            self.asked = (self.search["cls"], self._targets()[0], -1)
+        else:
+            self.asked = self._targets() + (self._context()[0],)
+        return self.asked
+
+    def observe(self, last_ok: bool) -> None:
+        """Take in the success flag of the action `decide` returned last."""
+        if self.last is None:
+            return
+        action, kind = self.last
+        self.last = None
+        ok = bool(last_ok)
+        if action == MOVE and not ok:
+            self.nav.bump(self.nav.cell(*self.pose.ahead()))
+            self.route = []
+            self.stats["nav_failures"] += 1
+        self.pose = self.pose.after(action, ok)
+        self.nav.stand(self._cell())
+        if kind == "subgoal":
+            self._subgoal_done() if ok else self._subgoal_failed()
+        elif kind == "search":
+            self._search_step(ok)
+
+    def decide(self, view):
+        """(action, mask or None) given the View of the current frame."""
+        if self.done or self.k >= len(self.subgoals):
+            self.done, self.ended_by = True, self.ended_by or "stop"
+            return self._issue(STOP)
+        self.nav.update(view.navigable, view.top != 255)
+        for _ in range(8):                   # the plan may change a few times in one step
+            out = self._think(view)
+            if out is not None:
+                return out
+        return self._issue(navlib.RIGHT)
+
+    def _think(self, view):
+        """An action, or None when the state changed and the step must be thought again."""
+        if self.mode == "scan":
+            if self.queue:
+                return self._issue(self.queue.popleft())
+            self.mode = ""
+        if self.search is not None and self.search["stage"] == "check":
+            self._check_search(view)
+        action, classes, kind = self._interaction()
+        mask = self._mask(view, classes)
+        if mask is not None and self._may_interact(view, classes):
+            return self._issue(action, mask, kind)
+        if self.queue:
+            return self._issue(self.queue.popleft())
+        if self.mode == "arrive":
+            if self._look_next():
+                return None
+            self._stand_failed()
+            return None
+        return self._navigate(view)
+
+    def _issue(self, action, mask=None, kind=""):
+        self.last = (action, kind)
+        return action, mask
+
+    # -- reading the View ----------------------------------------------------------------------
+    def _slots(self, classes) -> list[int]:
+        """View slots holding these classes (a class the View was not asked for is absent)."""
+        return [i for i, c in enumerate(self.asked) if c >= 0 and c in classes]
+
+    def _mask(self, view, classes):
+        """The largest connected part of the classes' masks (parts standing on the avoided
+        class left out), or None when nothing big enough is in view."""
+        slots = self._slots(classes)
+        if not slots:
+            return None
+        m = np.any(view.masks[slots], 0)
+        if not m.any():
+            return None
+        ctx, how = self._context() if self.search is None else (-1, "")
+        ctx_slot = self._slots((ctx,)) if ctx >= 0 else []
+        other = view.masks[ctx_slot[0]] if ctx_slot else None
+        if how == "avoid" and not self._near_put():
+            other = None
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m.astype(np.uint8), 8)
+        least = self.cfg.min_mask_px * m.size / 90000.0
+        parts = [labels == i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable") + 1
+                 if stats[i, cv2.CC_STAT_AREA] >= least]
+        if other is not None and how == "avoid":
+            parts = [p for p in parts if not _stands_on(p, other)]
+        elif other is not None:          # prefer: the part in (or holding) the context class
+            parts = [p for p in parts if _touches(p, other)] + parts
+        return parts[0] if parts else None
+
+    def _may_interact(self, view, classes) -> bool:
+        if self.search is not None and self.search["stage"] == "check":
+            return False
+        if self.search is None and self.bad_stands[self._cell()]:
+            return False                     # it failed from here already: try elsewhere
+        if self.mode == "arrive":
+            return True
+        if not self.cfg.aep or self.mode == "scan":
+            return False
+        return any(view.manipulable[c] > THRESHOLD for c in classes if c >= 0)
+
+    def _target_cells(self, view):
+        if self.search is not None:
+            return disk(self.cfg.grid, self.search["cell"], 0)
+        slots = self._slots(self._targets())
+        if not slots:
+            return np.zeros((self.cfg.grid, self.cfg.grid), bool)
+        cells = np.max(view.class_map[slots], 0) > THRESHOLD
+        ctx, how = self._context()
+        if how == "avoid":
+            cells &= ~self.put_cells
+        elif how == "prefer" and self._back_out():
+            cells |= disk(self.cfg.grid, self.put_at, 1)     # it is where it was put
+        return cells & ~self.suppress
+
+    def _back_out(self) -> bool:
+        """The target is the object the last PutObject put away (heat, cool, clean)."""
+        g = self.subgoal()
+        done = [t for a, t in self.subgoals[:self.k] if a == "PickupObject"]
+        return self.put_at is not None and g is not None and bool(done) and g[1] == done[-1]
+
+    def _target_probs(self, view, cells):
+        """How much each target cell is wanted: its probability, plus one where the context
+        class to prefer is mapped too (the slice inside the fridge, not those on the table)."""
+        slots = self._slots(self._targets())
+        if self.search is not None or not slots:
+            return cells.astype(np.float32)
+        probs = np.max(view.class_map[slots], 0)
+        ctx, how = self._context()
+        ctx_slot = self._slots((ctx,)) if how == "prefer" else []
+        if ctx_slot:
+            probs = probs + (view.class_map[ctx_slot[0]] > THRESHOLD)
+        if how == "prefer" and self._back_out():
+            probs = probs + 2.0 * disk(self.cfg.grid, self.put_at, 1)
+        return probs
+
+    # -- subgoals -------------------------------------------------------------------------------
+    def _targets(self) -> tuple[int, int]:
+        g = self.subgoal()
+        if g is None:
+            return (-1, -1)
+        return (class_of(g[1]), class_of(ALTERNATES.get(g[1], "")))
+
+    def _context(self) -> tuple[int, str]:
+        """(class, "prefer" | "avoid") that decides between several parts of a target mask:
+        an object picked back out of where it was put (heat, cool, clean) is the part in that
+        receptacle; a movable receptacle picked up with something in it, the part holding
+        that thing; pick_two's second object is not the first, standing on the parent."""
+        g = self.subgoal()
+        if g is None or g[0] != "PickupObject":
+            return -1, ""
+        if self.task_type == "pick_two_obj_and_place" and self.put_cells is not None:
+            return class_of(self._put_target()), "avoid"
+        done = self.subgoals[:self.k]
+        puts = [i for i, (a, _) in enumerate(done) if a == "PutObject"]
+        picks = [i for i, (a, _) in enumerate(done) if a == "PickupObject"]
+        if not puts or (picks and picks[-1] > puts[-1]) or not picks:
+            return -1, ""
+        held, recep = done[picks[-1]][1], done[puts[-1]][1]
+        if g[1] == held:
+            return class_of(recep), "prefer"
+        if g[1] == recep:
+            return class_of(held), "prefer"
+        return -1, ""
+
+    def _put_target(self) -> str:
+        return next(t for a, t in self.subgoals if a == "PutObject")
+
+    def _near_put(self) -> bool:
+        """Within reach of where pick_two's first object was put."""
+        if self.put_cells is None:
+            return False
+        c = np.argwhere(self.put_cells).mean(0)
+        return float(np.hypot(*(np.array(self._cell()) - c))) * self.cfg.cell <= 1.5
+
+    def _interaction(self):
+        """(action, target classes, kind) of the next interaction."""
+        if self.search is not None:
+            action = "CloseObject" if self.search["stage"] == "close" else "OpenObject"
+            return action, (self.search["cls"],), "search"
+        return self.subgoals[self.k][0], self._targets(), "subgoal"
+
+    def _new_subgoal(self) -> None:
+        g = self.cfg.grid
+        self.suppress = np.zeros((g, g), bool)
+        self.bad_stands = np.zeros((g, g), bool)
+        self.stand_fails = collections.Counter()
+        self.attempts = 0
+        self.explored = 0
+        self.looks: list[int] = []
+
+    def _subgoal_done(self) -> None:
+        action, _ = self.subgoals[self.k]
+        if action == "PutObject":
+            self.put_at = self._focus()
+            if self.task_type == "pick_two_obj_and_place" and self.put_cells is None:
+                self.put_cells = disk(self.cfg.grid, self.put_at, 2)
+        before = self._targets()
+        self.k += 1
+        self._new_subgoal()
+        self.route, self.queue = [], collections.deque()
+        if self.k < len(self.subgoals) and self._targets() == before:
+            self._arrive_here()              # Open -> Put -> Close: the target is right here
+        else:
+            self.mode = ""
+
+    def _subgoal_failed(self) -> None:
+        self.stats["interaction_failures"] += 1
+        self.attempts += 1
+        if self.subgoals[self.k][0] in SKIPPABLE and self.attempts >= self.cfg.skip_after:
+            self.stats["skipped"] += 1
+            self._subgoal_done()
+            return
+        self._stand_failed()
+        self.route, self.queue = [], collections.deque()
+
+    # -- navigating -----------------------------------------------------------------------------
+    def _cell(self):
+        return self.nav.cell(self.pose.ix, self.pose.iz)
+
+    def _focus(self):
+        """The cell acted on: the target cell when it is within reach, else two ahead."""
+        here = np.array(self._cell())
+        if (self.target_cell is not None and np.hypot(*(np.array(self.target_cell) - here))
+                <= self.cfg.reach / self.cfg.cell + 1):
+            return self.target_cell
+        ahead = np.array(self.nav.cell(*self.pose.ahead())) - here
+        return tuple(int(v) for v in here + 2 * ahead)
+
+    def _node(self):
+        c = self._cell()
+        return (c[0], c[1], self.pose.heading)
+
+    def _navigate(self, view):
+        targets = self._target_cells(view)
+        if targets.any():
+            if self.search is None:
+                self.seen[self.k] = True
+            return self._approach(view, targets)
+        if self.search is not None:          # nowhere to stand by the receptacle
+            self._end_search()
+            return None
+        return self._explore(view)
+
+    def _follow(self):
+        """The route's next action, walking at the walking horizon."""
+        if self.pose.horizon != self.cfg.walk_horizon:
+            return self._issue(navlib.look_actions(self.pose.horizon, self.cfg.walk_horizon)[0])
+        return self._issue(self.route.pop(0))
+
+    def _route_ok(self, kind) -> bool:
+        return (self.route_kind == kind and bool(self.route)
+                and self.nav.still_open(self._node(), self.route))
+
+    def _approach(self, view, targets):
+        if self._route_ok("approach") and self.target_cell is not None and targets[self.target_cell]:
+            self.mode = "approach"
+            return self._follow()
+        probs = self._target_probs(view, targets)
+        here = np.array(self._cell())
+        for _ in range(4):
+            if not targets.any():
+                break
+            idx = np.argwhere(targets)
+            near = np.hypot(*(idx - here).T)
+            best = tuple(int(v) for v in idx[np.lexsort((near, -probs[targets]))[0]])
+            goals = (self.nav.navigable & ~self.bad_stands
+                     & disk(self.cfg.grid, best, self.cfg.reach / self.cfg.cell))
+            res = self.nav.route(self._node(), goals)
+            if res is not None:
+                self.target_cell, self.route, self.route_kind = best, res[0], "approach"
+                if not self.route:
+                    self._arrive()
+                    return None
+                self.mode = "approach"
+                return self._follow()
+            unreachable = disk(self.cfg.grid, best, 1)
+            targets = targets & ~unreachable
+            if self.search is None:
+                self.suppress |= unreachable
+        if self.search is not None:
+            self._end_search()
+            return None
+        return self._explore(view)
+
+    def _arrive(self) -> None:
+        """At a stand: turn to the target cell, tilt to its type's horizon, then look around."""
+        self.mode = "arrive"
+        self.queue.extend(turn_actions(self.pose.yaw, facing_yaw(self._cell(), self.target_cell)))
+        t = cat.CLASSES[self.search["cls"]] if self.search is not None else self.subgoals[self.k][1]
+        base = interaction_horizon(t)
+        self.looks = self._horizons(base, self.cfg.look_offsets)
+        self._look_next()
+
+    def _arrive_here(self) -> None:
+        self.mode = "arrive"
+        self.looks = self._horizons(self.pose.horizon, self.cfg.look_offsets[1:])
+
+    def _horizons(self, base, offsets) -> list[int]:
+        return [h for h in (base + o for o in offsets)
+                if self.cfg.horizon_min <= h <= self.cfg.horizon_max]
+
+    def _look_next(self) -> bool:
+        """Queue the tilt to the next horizon to look at; False when none is left."""
+        while self.looks:
+            acts = navlib.look_actions(self.pose.horizon, self.looks.pop(0))
+            if acts:
+                self.queue.extend(acts)
+                return True
+        return False
+
+    def _stand_failed(self) -> None:
+        """The target could not be acted on from this cell."""
+        self.mode = ""
+        self.bad_stands[self._cell()] = True
+        if self.target_cell is None:
+            return
+        self.stand_fails[self.target_cell] += 1
+        if self.stand_fails[self.target_cell] >= self.cfg.stands_per_target:
+            if self.search is not None:
+                self._end_search()
+            else:
+                self.suppress |= disk(self.cfg.grid, self.target_cell, 1)
+                self.target_cell = None
+
+    def _explore(self, view):
+        if self._route_ok("explore"):
+            self.mode = "explore"
+            return self._follow()
+        if self.mode == "explore" and not self.route:      # a destination reached
+            self.mode = self.route_kind = ""
+            if self.cfg.explore_turns:
+                self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
+                self.queue.extend([navlib.RIGHT] * self.cfg.explore_turns)
+                return None
+        self.explored += 1
+        self.stats["destinations"] += 1
+        if self.stats["destinations"] > self.cfg.give_up_after:
+            self.done, self.ended_by = True, "give_up"
+            return self._issue(STOP)
+        if self.explored > self.cfg.explore_budget and self._start_search(view):
+            return None
+        nav = self.nav.navigable
+        far = ~disk(self.cfg.grid, self._cell(), self.cfg.explore_min / self.cfg.cell)
+        for cand in (frontier(nav, view.top != 255) & far, nav & far):
+            idx = np.argwhere(cand)
+            for i in self.rng.permutation(len(idx))[:6]:
+                goal = np.zeros_like(cand)
+                goal[tuple(idx[i])] = True
+                res = self.nav.route(self._node(), goal)
+                if res is not None and res[0]:
+                    self.route, self.route_kind, self.mode = res[0], "explore", "explore"
+                    return self._follow()
+        return self._issue(navlib.RIGHT)     # nowhere to go: turn and look
+
+    # -- searching closed receptacles -------------------------------------------------------
+    def _start_search(self, view) -> bool:
+        g = self.subgoal()
+        if g is None or g[0] != "PickupObject":
+            return False
+        cells = np.isin(view.top, SEARCHED) & ~self.searched
+        if not cells.any():
+            return False
+        idx = np.argwhere(cells)
+        best = tuple(int(v) for v in idx[np.argmin(np.hypot(*(idx - np.array(self._cell())).T))])
+        self.search = {"cls": int(view.top[best]), "cell": best, "stage": "open"}
+        self.target_cell, self.route, self.mode = None, [], ""
+        self.stats["searches"] += 1
+        return True
+
+    def _search_step(self, ok: bool) -> None:
+        if not ok:
+            self.stats["interaction_failures"] += 1
+        if self.search["stage"] == "open" and ok:
+            self.search["stage"] = "check"
+        else:
+            self._end_search()
+
+    def _check_search(self, view) -> None:
+        """After opening: the target inside ends the search, else the receptacle is closed."""
+        cell = self.search["cell"]
+        if self._mask(view, self._targets()) is not None:
+            self.searched |= disk(self.cfg.grid, cell, 2)
+            self.search, self.mode = None, ""
+        else:
+            self.search["stage"] = "close"
+            self.mode, self.looks = "arrive", []
+
+    def _end_search(self) -> None:
+        if self.search is not None:
+            self.searched |= disk(self.cfg.grid, self.search["cell"], 2)
+        self.search, self.target_cell = None, None
+        self.mode, self.route = "", []
+        self.explored = 0
+
+
+def _touches(part: np.ndarray, other: np.ndarray) -> bool:
+    """Whether `other` covers a tenth of the 3-pixel ring around a mask component."""
+    grown = cv2.dilate(part.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    ring = grown & ~part
+    return bool(ring.any()) and other[ring].mean() > 0.1
+
+
+def _stands_on(part: np.ndarray, other: np.ndarray) -> bool:
+    """Whether most of the pixels just below a mask component belong to `other`."""
+    below = np.zeros_like(part)
+    below[4:] = part[:-4]
+    ring = below & ~part
+    return bool(ring.any()) and other[ring].mean() > 0.5
