@@ -43,7 +43,7 @@ from escape_jax.config import SimConfig
 from escape_jax.eval.run_perception import load_perception
 from escape_jax.model.esm import EpisodicSpatialMemory, cell_projection, normalise_frame
 from escape_jax.model.grounding import mask_logits
-from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
+from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
 
 
 def anchor_classes(mcfg, semantic: np.ndarray, pose: np.ndarray) -> np.ndarray:

@@ -14,6 +14,12 @@ from typing import Any
 
 from escape_jax.errors import UserError
 
+# ALFRED's camera and grid, the one place these numbers are written: SimConfig's fields and
+# every default that means "ALFRED's" read them.
+CAMERA_HEIGHT = 1.576   # metres above the floor (HLSM's figure; ALFRED's cameraY)
+CELL = 0.25             # metres, ALFRED's gridSize (one MoveAhead)
+FOV_DEG = 60.0          # THOR 2.1.0's fixed field of view
+
 _BOOLS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
 
@@ -70,12 +76,12 @@ class SimConfig:
     """The embedded simulator: capacities (static shapes) and ALFRED's agent settings."""
 
     resolution: int = 300          # square image side in pixels
-    fov_deg: float = 60.0          # THOR 2.1.0's fixed field of view
-    camera_height: float = 1.576   # metres above the floor (HLSM's figure; ALFRED cameraY)
+    fov_deg: float = FOV_DEG
+    camera_height: float = CAMERA_HEIGHT
     max_boxes: int = 256           # primitives per scene
     max_objects: int = 128         # object instances per scene (slice slots included)
     grid_size: int = 64            # navigation grid side, cells of `cell` metres
-    cell: float = 0.25             # ALFRED's gridSize
+    cell: float = CELL
     visibility_distance: float = 1.5
     max_steps: int = 1000
     max_fails: int = 10

@@ -1,4 +1,8 @@
-"""Camera geometry for the episodic memory: intrinsics, pose -> projection, pillar points.
+"""The one pinhole camera: intrinsics, camera axes, pose -> projection, pillar points.
+
+The renderer casts its rays along `camera_axes`, ALFRED's box fit and the viewpoint search
+project with `camera_coords` / `to_pixels`, the memory and the put rule with
+`projection_matrix` / `project`; the camera's height and field of view are `config`'s.
 
 Conventions (shared with the simulator's renderer, see design.md):
   world   x right, y up, z forward (AI2-THOR). Heights here are metres above the FLOOR, so the
@@ -20,36 +24,59 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+from escape_jax.config import CAMERA_HEIGHT, FOV_DEG
 
 HI = jax.lax.Precision.HIGHEST  # projections stay exact f32 (no TF32), as BEVFormer insists
 EPS = 1e-5                      # depth floor of the perspective division (BEVFormer's eps)
 
 
-def focal_length(size: int, fov_deg: float = 60.0) -> float:
+def focal_length(size: int, fov_deg: float = FOV_DEG) -> float:
     """Focal length in pixels of a square image `size` wide seeing `fov_deg` across."""
     return 0.5 * size / math.tan(math.radians(fov_deg) / 2.0)
 
 
-def intrinsics(size: int, fov_deg: float = 60.0) -> jax.Array:
+def intrinsics(size: int, fov_deg: float = FOV_DEG) -> jax.Array:
     """f32[3,3] K of the square pinhole camera; principal point at the image centre."""
     f = focal_length(size, fov_deg)
     c = 0.5 * size
     return jnp.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]], jnp.float32)
 
 
-def camera_axes(yaw_deg, horizon_deg) -> jax.Array:
-    """f32[3,3] rows = camera right, down, forward in world coordinates."""
-    th = jnp.deg2rad(jnp.asarray(yaw_deg, jnp.float32))
-    h = jnp.deg2rad(jnp.asarray(horizon_deg, jnp.float32))
-    st, ct, sh, ch = jnp.sin(th), jnp.cos(th), jnp.sin(h), jnp.cos(h)
-    zero = jnp.zeros_like(th)
-    right = jnp.stack([ct, zero, -st])
-    forward = jnp.stack([st * ch, -sh, ct * ch])
-    down = jnp.stack([-st * sh, -ch, -ct * sh])  # minus the camera's up vector
-    return jnp.stack([right, down, forward])
+def camera_axes(yaw_deg, horizon_deg, xp=jnp):
+    """f32[..., 3, 3] rows = camera right, down, forward in world coordinates, for yaws and
+    horizons that broadcast together; with `xp=numpy`, float64 numpy arrays (host code)."""
+    dtype = jnp.float32 if xp is jnp else np.float64
+    th = xp.deg2rad(xp.asarray(yaw_deg, dtype))
+    h = xp.deg2rad(xp.asarray(horizon_deg, dtype))
+    st, ct, sh, ch = xp.broadcast_arrays(xp.sin(th), xp.cos(th), xp.sin(h), xp.cos(h))
+    zero = xp.zeros_like(st)
+    right = xp.stack([ct, zero, -st], -1)
+    forward = xp.stack([st * ch, -sh, ct * ch], -1)
+    down = xp.stack([-st * sh, -ch, -ct * sh], -1)  # minus the camera's up vector
+    return xp.stack([right, down, forward], -2)
 
 
-def world_to_camera(x, z, yaw_deg, horizon_deg, camera_height: float = 1.576) -> jax.Array:
+def camera_coords(rel, axes, xp=jnp):
+    """(x right, y down, z forward)[..., 3] of world vectors `rel` from the camera, with
+    `axes` [..., 3, 3] from camera_axes broadcasting against rel's leading axes."""
+    z = xp.sum(rel * axes[..., 2, :], -1)   # depth first: the box fit's gradients stay bit-identical
+    x = xp.sum(rel * axes[..., 0, :], -1)
+    y = xp.sum(rel * axes[..., 1, :], -1)
+    return xp.stack([x, y, z], -1)
+
+
+def to_pixels(cam, size: int, fov_deg: float = FOV_DEG, near: float | None = None, xp=jnp):
+    """(u, v)[..., 2] in pixels (continuous, (0, 0) the top-left corner) of camera-frame
+    points; with `near`, depths below it are raised to it first (a box fit's corners behind
+    the camera)."""
+    z = cam[..., 2] if near is None else xp.maximum(cam[..., 2], near)
+    f = focal_length(size, fov_deg)
+    return xp.stack([size / 2 + f * cam[..., 0] / z, size / 2 + f * cam[..., 1] / z], -1)
+
+
+def world_to_camera(x, z, yaw_deg, horizon_deg, camera_height: float = CAMERA_HEIGHT) -> jax.Array:
     """f32[4,4] rigid transform from world (floor-relative heights) to the camera frame."""
     r = camera_axes(yaw_deg, horizon_deg)
     pos = jnp.stack([jnp.asarray(x, jnp.float32), jnp.float32(camera_height),
@@ -59,8 +86,8 @@ def world_to_camera(x, z, yaw_deg, horizon_deg, camera_height: float = 1.576) ->
     return jnp.concatenate([top, jnp.array([[0.0, 0.0, 0.0, 1.0]], jnp.float32)], axis=0)
 
 
-def projection_matrix(x, z, yaw_deg, horizon_deg, size: int, fov_deg: float = 60.0,
-                      camera_height: float = 1.576) -> jax.Array:
+def projection_matrix(x, z, yaw_deg, horizon_deg, size: int, fov_deg: float = FOV_DEG,
+                      camera_height: float = CAMERA_HEIGHT) -> jax.Array:
     """f32[3,4] P = K [R|t]: homogeneous world point -> (u*d, v*d, d) in pixels."""
     ext = world_to_camera(x, z, yaw_deg, horizon_deg, camera_height)[:3]
     return jnp.matmul(intrinsics(size, fov_deg), ext, precision=HI)

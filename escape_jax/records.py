@@ -5,7 +5,8 @@ fields at every step (so any frame can be re-rendered deterministically, at any 
 the agent's poses, actions, targets, success flags, subgoals, monitor labels, and the map label
 as a sparse list of the (cell, class) entries first observed at each step. `index.jsonl` lists
 the files with their metadata. Frames are never stored: `windows` renders them on the fly with
-the jitted, vmapped renderer, which reproduces them bit for bit.
+the jitted, vmapped renderer, which reproduces them bit for bit. Records are data, not
+training: `train` writes and learns from them, `eval` scores models on them.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from escape_jax import categories as cat
-from escape_jax.config import SimConfig
+from escape_jax.config import CELL, SimConfig
 from escape_jax.errors import UserError
 from escape_jax.progress import Progress
 from escape_jax.sim import actions as act
@@ -81,7 +82,7 @@ def _frame_labellers(cfg: SimConfig, cell: float):
 
 
 def record_trajectory(env, state: WorldState, steps, meta: dict, grid: int = 100,
-                      cell: float = 0.25) -> Record:
+                      cell: float = CELL) -> Record:
     """Execute `steps` = [(action_id, target_obj, subgoal_action, subgoal_class), ...] with true
     masks from `state`, collecting labels at every frame. Stops early when the episode ends."""
     cfg: SimConfig = env.cfg
@@ -265,7 +266,7 @@ def batched_renderer(sim: SimConfig):
 
 
 @functools.lru_cache(maxsize=8)
-def window_labeller(sim: SimConfig, grid: int, cell: float = 0.25):
+def window_labeller(sim: SimConfig, grid: int, cell: float = CELL):
     """Jitted (states [B, T], frames [B, T], origins f32[B, 2]) -> bool[B, T, G, G, 87]: the
     map label of each window's frames counted from the window's first frame."""
     def one(states, frames, origin):

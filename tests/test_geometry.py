@@ -2,13 +2,14 @@
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from escape_jax import geometry as G
 
-SIZE, H_CAM = 300, 1.576
+SIZE, H_CAM = 300, 1.576          # ALFRED's camera height, written out: the test pins it
 
 
 def pixel_of(point, pose, size=SIZE):
@@ -35,6 +36,29 @@ def test_straight_ahead_is_image_centre_and_yaw_90_faces_plus_x():
     assert math.floor(uv[0]) == 214 and math.floor(uv[1]) == 150
 
 
+@pytest.mark.parametrize("xp", [np, jnp])
+def test_camera_coords_and_pixels_follow_the_conventions(xp):
+    """yaw 0 faces +z, 90 faces +x; positive horizon looks down; image rows grow downwards;
+    the host (numpy, float64) and the jitted (jax, float32) paths agree."""
+    def px(point, yaw, hor):
+        c = G.camera_coords(xp.asarray(point) - xp.asarray([0.0, H_CAM, 0.0]),
+                            G.camera_axes(yaw, hor, xp=xp), xp=xp)
+        return np.asarray(G.to_pixels(c, 100, xp=xp)), float(c[2])
+
+    (col, row), depth = px([0.0, H_CAM, 1.0], 0, 0)
+    assert abs(col - 50) < 1e-5 and abs(row - 50) < 1e-5 and abs(depth - 1.0) < 1e-6
+    (col, _), depth = px([1.0, H_CAM, 0.0], 90, 0)
+    assert abs(col - 50) < 1e-5 and depth > 0
+    assert px([0.3, H_CAM, 1.0], 0, 0)[0][0] > 50              # +x is to the right at yaw 0
+    (_, row), _ = px([0.0, H_CAM - 0.5, 1.0], 0, 30)
+    assert abs(row - 50) < 20                                 # looking down brings it up
+    assert px([0.0, H_CAM - 0.5, 1.0], 0, 0)[0][1] > 50         # below the eye: lower half
+    axes = G.camera_axes(np.array([0, 90])[:, None], np.array([0, 30, 60])[None, :], xp=xp)
+    assert axes.shape == (2, 3, 3, 3)
+    np.testing.assert_allclose(np.asarray(axes[1, 2]), np.asarray(G.camera_axes(90, 60)),
+                               atol=1e-6)
+
+
 def test_positive_horizon_looks_down():
     # a floor point 1.576 m ahead is 45 degrees down: centre at horizon 45, lower half at 0
     uv, ok = pixel_of([0.0, 0.0, H_CAM], (0.0, 0.0, 0.0, 45.0))
@@ -58,22 +82,36 @@ def test_pixel_centre_rays_round_trip():
         assert ok and np.allclose(uv, [i + 0.5, j + 0.5], atol=2e-3)
 
 
-def test_agrees_with_simulator_renderer_if_present():
-    render = pytest.importorskip("escape_jax.sim.render")
+def test_the_memory_projection_lands_where_the_renderer_draws():
+    """A small box's projected centre (projection_matrix + project, as the memory and the put
+    rule use them) is a pixel of that box in the rendered frame, at any pose."""
     from escape_jax.config import SimConfig
-    from escape_jax.sim.state import Camera
-    cfg = SimConfig.default()
+    from escape_jax.sim import render
+    from escape_jax.sim.state import Camera, Primitives
+
+    cfg = SimConfig.tiny(resolution=64, max_boxes=8, max_objects=8)
+    draw = jax.jit(render.make_renderer(cfg))
     rng = np.random.default_rng(0)
-    pts = rng.uniform([-3, 0, -3], [3, 2.5, 3], size=(50, 3)).astype(np.float32)
-    for yaw, hor in [(0, 30), (90, -30), (180, 60), (270, 0)]:
-        cam = Camera(pos=jnp.array([0.5, H_CAM, -0.25]), yaw=jnp.float32(yaw),
-                     horizon=jnp.float32(hor))
-        want, depth = render.project(cam, cfg, jnp.asarray(pts))
+    hits = 0
+    for yaw, hor in [(0, 30), (90, -30), (180, 60), (270, 0), (90, 45), (0, -15)]:
+        eye = np.array([0.5, H_CAM, -0.25], np.float32)
+        axes = np.asarray(G.camera_axes(yaw, hor))
+        centre = eye + rng.uniform(1.0, 3.0) * (axes[2] + rng.uniform(-0.3, 0.3, 2) @ axes[:2])
+        lo = np.zeros((8, 3), np.float32)
+        lo[0] = centre - 0.05
+        hi = lo + 0.1
+        prims = Primitives(lo=jnp.asarray(lo), hi=jnp.asarray(hi), obj=jnp.arange(8),
+                           shown=jnp.arange(8) == 0, hollow_face=jnp.full(8, -1),
+                           color=jnp.ones((8, 3)), tex=jnp.zeros(8, jnp.int32),
+                           tex_scale=jnp.ones(8))
+        cam = Camera(pos=jnp.asarray(eye), yaw=jnp.float32(yaw), horizon=jnp.float32(hor))
+        frame = draw(prims, cam, jnp.ones(3), jnp.ones(3), jnp.float32(0.5), jnp.zeros(8, jnp.int32))
         proj = G.projection_matrix(0.5, -0.25, yaw, hor, cfg.resolution, camera_height=H_CAM)
-        got, valid = G.project(jnp.asarray(pts), proj, cfg.resolution)
-        front = np.asarray(depth) > 0.1
-        np.testing.assert_allclose(np.asarray(got)[front] * cfg.resolution,
-                                   np.asarray(want)[front], atol=1e-2)
+        uv, valid = G.project(jnp.asarray(centre, jnp.float32), proj, cfg.resolution)
+        col, row = (np.asarray(uv) * cfg.resolution).astype(int)
+        assert bool(valid) and int(frame.instance[row, col]) == 0, (yaw, hor)
+        hits += 1
+    assert hits == 6
 
 
 def test_behind_camera_and_off_image_are_invalid_and_finite():

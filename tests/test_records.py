@@ -3,9 +3,9 @@ import pytest
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
+from escape_jax.records import TrajectoryDataset, read_record, record_trajectory, write_records
 from escape_jax.sim.actions import Action
 from escape_jax.sim.env import Env
-from escape_jax.train.dataset import TrajectoryDataset, read_record, record_trajectory, write_records
 from tests.sim.helpers import kitchen_state
 
 CFG = SimConfig.tiny(resolution=32)
@@ -80,7 +80,7 @@ def test_a_record_with_the_old_monitor_labels_is_refused(tmp_path, recorded):
 
 
 def test_window_labels_count_from_the_window_start(tmp_path, recorded):
-    from escape_jax.train.dataset import batched_renderer, window_labeller
+    from escape_jax.records import batched_renderer, window_labeller
 
     _, rec, _ = recorded
     write_records(tmp_path, [rec])

@@ -19,7 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from escape_jax import categories as cat
+from escape_jax import categories as cat, geometry
+from escape_jax.config import CAMERA_HEIGHT, CELL, FOV_DEG
 from escape_jax.sim.actions import AGENT_BODY_HEIGHT
 
 SIZES_FILE = Path(__file__).resolve().parent.parent / "data" / "alfred" / "scenes" / "type_sizes.json"
@@ -40,11 +41,11 @@ def expert_poses(traj: dict) -> list[tuple[float, float, int, int]]:
     yaw, hor = int(round(ia["rotation"])) % 360, int(round(ia["horizon"]))
     out = []
     for low in traj["plan"]["low_actions"]:
-        out.append((round(x * 4) / 4, round(z * 4) / 4, yaw, hor))
+        out.append((round(x / CELL) * CELL, round(z / CELL) * CELL, yaw, hor))
         a = low["api_action"]["action"]
         if a == "MoveAhead":
-            x += 0.25 * math.sin(math.radians(yaw))
-            z += 0.25 * math.cos(math.radians(yaw))
+            x += CELL * math.sin(math.radians(yaw))
+            z += CELL * math.cos(math.radians(yaw))
         elif a == "RotateLeft":
             yaw = (yaw - 90) % 360
         elif a == "RotateRight":
@@ -134,42 +135,29 @@ def interactions(traj: dict) -> list[dict]:
 
 
 # -- projection ----------------------------------------------------------------------------
-def focal(fov_deg: float = 60.0, image: int = IMAGE) -> float:
-    return (image / 2) / math.tan(math.radians(fov_deg) / 2)
-
-
-def _basis(yaw, hor):
-    y, h = jnp.radians(yaw), jnp.radians(hor)
-    fwd = jnp.stack([jnp.sin(y) * jnp.cos(h), -jnp.sin(h), jnp.cos(y) * jnp.cos(h)], -1)
-    right = jnp.stack([jnp.cos(y), jnp.zeros_like(y), -jnp.sin(y)], -1)
-    up = jnp.stack([jnp.sin(y) * jnp.sin(h), jnp.cos(h), jnp.cos(y) * jnp.sin(h)], -1)
-    return fwd, right, up
-
-
 def _soft_clip(x, lo, hi, sharp):
     if sharp is None:
         return jnp.clip(x, lo, hi)
     return lo + jax.nn.softplus(sharp * (x - lo)) / sharp - jax.nn.softplus(sharp * (x - hi)) / sharp
 
 
-def project_box(lo, hi, cam, yaw, hor, camera_height=1.576, fov_deg=60.0, image=IMAGE, sharp=None):
+def project_box(lo, hi, cam, yaw, hor, camera_height=CAMERA_HEIGHT, fov_deg=FOV_DEG, image=IMAGE,
+                sharp=None):
     """2D box [x1, y1, x2, y2] (pixel-edge coordinates: a recorded box plus FAR_EDGES) of world
     boxes [lo, hi] seen from cameras at floor position `cam` (x, floor_y, z). Batched over
     leading axes. Corners behind the camera are pushed onto a near plane on their own side,
     which over-estimates a box that wraps round the camera; fine for a fit. `sharp` softens
     the image-border clip for gradients."""
-    f = focal(fov_deg, image)
     corners = jnp.stack([jnp.stack([jnp.where(i & 1, hi[..., 0], lo[..., 0]),
                                     jnp.where(i & 2, hi[..., 1], lo[..., 1]),
                                     jnp.where(i & 4, hi[..., 2], lo[..., 2])], -1)
                          for i in range(8)], -2)                       # [...,8,3]
     eye = cam + jnp.stack([jnp.zeros_like(cam[..., 0]), jnp.full_like(cam[..., 0], camera_height),
                            jnp.zeros_like(cam[..., 0])], -1)
-    fwd, right, up = _basis(jnp.asarray(yaw, jnp.float32), jnp.asarray(hor, jnp.float32))
-    d = corners - eye[..., None, :]
-    zc = jnp.maximum(jnp.sum(d * fwd[..., None, :], -1), 0.05)
-    u = image / 2 + f * jnp.sum(d * right[..., None, :], -1) / zc
-    v = image / 2 - f * jnp.sum(d * up[..., None, :], -1) / zc
+    axes = geometry.camera_axes(yaw, hor)[..., None, :, :]
+    c = geometry.camera_coords(corners - eye[..., None, :], axes)
+    uv = geometry.to_pixels(c, image, fov_deg, near=0.05)
+    u, v = uv[..., 0], uv[..., 1]
     box = jnp.stack([u.min(-1), v.min(-1), u.max(-1), v.max(-1)], -1)
     return _soft_clip(box, 0.0, float(image), sharp)
 

@@ -25,7 +25,7 @@ from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.model.config import MappingConfig
 from escape_jax.progress import Progress
-from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
+from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
 
 
 def _miou(inter: np.ndarray, union: np.ndarray) -> float:

@@ -21,9 +21,9 @@ from escape_jax.config import SimConfig
 from escape_jax.eval import PERCEPTION_TRAJECTORIES
 from escape_jax.eval.perception import evaluate_perception, monitor_scores
 from escape_jax.model.config import MappingConfig
+from escape_jax.records import MONITOR_KEY, TrajectoryDataset
 from escape_jax.train.checkpoint import SHIPPED, load_params, read_meta
 from escape_jax.train.config import MonitorTrainConfig
-from escape_jax.train.dataset import MONITOR_KEY, TrajectoryDataset
 
 
 def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfig) -> Path:
@@ -66,7 +66,7 @@ def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, percept
     """Monitor precision/recall on the first `frames` frames of each trajectory, its map crop
     predicted by `perception` = (params, MappingConfig), as at test time."""
     from escape_jax.train.monitor import compiled_monitor, predicted_crops
-    from escape_jax.train.dataset import batched_renderer
+    from escape_jax.records import batched_renderer
 
     _, logits_fn, _ = compiled_monitor(cfg)
     items, crops = predicted_crops(ds, *perception, cfg.crop, trajectories, frames)

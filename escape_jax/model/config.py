@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from escape_jax.config import with_overrides
+from escape_jax.config import CAMERA_HEIGHT, FOV_DEG, with_overrides
 from escape_jax.errors import UserError
 
 BACKBONES = ("resnet18", "resnet50")
@@ -23,8 +23,8 @@ POOLINGS = ("hard", "soft")
 class MappingConfig:
     # camera and input
     image_size: int = 128          # square model input; frames of other sizes are resized
-    fov_deg: float = 60.0
-    camera_height: float = 1.576   # metres above the floor
+    fov_deg: float = FOV_DEG
+    camera_height: float = CAMERA_HEIGHT   # metres above the floor
     # backbone
     backbone: str = "resnet18"
     width: int = 32                # channels of the stem; ResNet's standard is 64

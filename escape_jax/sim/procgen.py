@@ -18,13 +18,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from escape_jax import categories as cat
-from escape_jax.config import SimConfig
+from escape_jax.config import CELL, SimConfig
 from escape_jax.sim import rooms
 from escape_jax.sim.builder import SceneBuilder, SceneInfo, add_openable
 from escape_jax.sim.state import OPEN_ONLY, Scene, WorldState, initial_state
 from escape_jax.sim.viewpoints import pose_views
 
-CELL = 0.25
 WALL_H = 2.6
 AGENT_RADIUS = 0.2        # a cell is blocked when furniture comes closer than this
 BLOCK_BELOW = 1.3         # only volumes starting below this height block walking

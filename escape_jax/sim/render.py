@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from escape_jax import geometry
 from escape_jax.categories import OTHER_CLASS, type_tables
 from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
@@ -61,42 +62,12 @@ class Frame:
     depth: jax.Array      # f32[H,W] metres along the optical axis, 0 where nothing is hit
 
 
-# -- camera model ----------------------------------------------------------------------------
-def focal_length(cfg: SimConfig) -> float:
-    return 0.5 * cfg.resolution / math.tan(math.radians(cfg.fov_deg) / 2.0)
-
-
-def intrinsics(cfg: SimConfig) -> np.ndarray:
-    """f32[3,3] K mapping camera coords (x right, y down, z forward) to pixel coords."""
-    f, c = focal_length(cfg), 0.5 * cfg.resolution
-    return np.array([[f, 0, c], [0, f, c], [0, 0, 1]], np.float32)
-
-
-def camera_axes(cam: Camera) -> jax.Array:
-    """f32[3,3] rows = the camera's right, down and forward unit vectors in world coords."""
-    th, h = jnp.deg2rad(cam.yaw), jnp.deg2rad(cam.horizon)
-    st, ct, sh, ch = jnp.sin(th), jnp.cos(th), jnp.sin(h), jnp.cos(h)
-    z = jnp.zeros_like(th)
-    return jnp.stack([jnp.stack([ct, z, -st]),
-                      jnp.stack([-st * sh, -ch, -ct * sh]),
-                      jnp.stack([st * ch, -sh, ct * ch])])
-
-
-def project(cam: Camera, cfg: SimConfig, points) -> tuple[jax.Array, jax.Array]:
-    """World points f32[...,3] -> (continuous pixel coords (u, v) f32[...,2], z-depth f32[...]).
-
-    A point in front (depth > 0) lands in pixel (column floor(u), row floor(v)) when inside.
-    """
-    rel = jnp.asarray(points, jnp.float32) - cam.pos
-    c = jnp.einsum("ij,...j->...i", camera_axes(cam), rel, precision=jax.lax.Precision.HIGHEST)
-    uv = focal_length(cfg) * c[..., :2] / c[..., 2:3] + 0.5 * cfg.resolution
-    return uv, c[..., 2]
-
-
+# -- camera model (geometry's pinhole) ---------------------------------------------------------
 def _pixel_offsets(cfg: SimConfig) -> np.ndarray:
     """Normalised image-plane coordinate of each pixel centre along a row (or a column)."""
     s = cfg.resolution
-    return ((np.arange(s, dtype=np.float64) + 0.5 - 0.5 * s) / focal_length(cfg)).astype(np.float32)
+    f = geometry.focal_length(s, cfg.fov_deg)
+    return ((np.arange(s, dtype=np.float64) + 0.5 - 0.5 * s) / f).astype(np.float32)
 
 
 def _safe_inv(d):
@@ -107,7 +78,7 @@ def _safe_inv(d):
 def _ray_dirs(cam: Camera, cfg: SimConfig):
     """World ray direction components (each f32[H,W]) with unit forward component."""
     off = jnp.asarray(_pixel_offsets(cfg))
-    axes = camera_axes(cam)
+    axes = geometry.camera_axes(cam.yaw, cam.horizon)
     xn, yn = off[None, :], off[:, None]
     return tuple(xn * axes[0, a] + yn * axes[1, a] + axes[2, a] for a in range(3))
 

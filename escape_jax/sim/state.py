@@ -21,6 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from escape_jax.config import CELL
+
 SOLID, OPEN_ONLY, CLOSED_ONLY = 0, 1, 2
 NUM_TEXTURES = 8  # texture/pattern ids understood by the renderer
 MAX_SHELVES = 3   # shelves per receptacle above its floor (Scene.shelf_y)
@@ -178,6 +180,6 @@ def camera(state: WorldState, camera_height: float) -> Camera:
                   horizon=state.horizon.astype(jnp.float32))
 
 
-def cell_of(scene: Scene, xz: jax.Array, cell: float = 0.25) -> jax.Array:
+def cell_of(scene: Scene, xz: jax.Array, cell: float = CELL) -> jax.Array:
     """i32[2]: the navigation-grid cell (ix, iz) of a world (x, z)."""
     return jnp.round((xz - scene.grid_origin) / cell).astype(jnp.int32)

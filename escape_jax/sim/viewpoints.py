@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from escape_jax import geometry
 from escape_jax.config import SimConfig
 
 YAWS = np.array([0, 90, 180, 270])
@@ -77,16 +78,12 @@ def pose_views(cells_xz: np.ndarray, lo, hi, cfg: SimConfig, *, floor_y: float =
         return out
     cam = cam[near]                     # only cells within reach are worth projecting
     pts = sample_points(lo, hi) if points is None else np.asarray(points, np.float64)
-    yaw = np.deg2rad(YAWS)[:, None]                                           # [4,1]
-    hor = np.deg2rad(horizons(cfg))[None, :]                                  # [1,H]
-    sy, cy, sh, ch = np.sin(yaw), np.cos(yaw), np.sin(hor), np.cos(hor)
-    fwd = np.stack(np.broadcast_arrays(sy * ch, -sh, cy * ch), -1)            # [4,H,3]
-    right = np.stack(np.broadcast_arrays(cy, 0 * sh, -sy), -1)
-    up = np.stack(np.broadcast_arrays(sy * sh, ch, cy * sh), -1)
+    axes = geometry.camera_axes(YAWS[:, None], horizons(cfg)[None, :], xp=np)  # [4,H,3,3]
+    right, down, fwd = (np.ascontiguousarray(axes[..., k, :]) for k in range(3))
     d = pts[None, :, :] - cam[:, None, :]                                     # [n,K,3]
     z = np.einsum("nkc,yhc->nkyh", d, fwd)
     x = np.einsum("nkc,yhc->nkyh", d, right)
-    y = np.einsum("nkc,yhc->nkyh", d, up)
+    y = np.einsum("nkc,yhc->nkyh", d, down)
     t = np.tan(np.deg2rad(cfg.fov_deg) / 2)
     zs = np.maximum(z, 1e-6)
     ok = (z > 0.05) & (np.abs(x / zs) <= margin * t) & (np.abs(y / zs) <= margin * t)
@@ -101,19 +98,3 @@ def pose_views(cells_xz: np.ndarray, lo, hi, cfg: SimConfig, *, floor_y: float =
         ok &= free[:, :, None, None]
     out[near] = ok.any(axis=1)
     return out
-
-
-def project(point, x: float, z: float, yaw: float, horizon: float, cfg: SimConfig,
-            floor_y: float = 0.0) -> tuple[float, float, float]:
-    """(column, row, depth) in pixels of a world point seen from pose (x, z, yaw, horizon)."""
-    cam = np.array([x, floor_y + cfg.camera_height, z])
-    a, h = np.deg2rad(yaw), np.deg2rad(horizon)
-    fwd = np.array([np.sin(a) * np.cos(h), -np.sin(h), np.cos(a) * np.cos(h)])
-    right = np.array([np.cos(a), 0.0, -np.sin(a)])
-    up = np.array([np.sin(a) * np.sin(h), np.cos(h), np.cos(a) * np.sin(h)])
-    d = np.asarray(point, np.float64) - cam
-    depth = float(d @ fwd)
-    f = 0.5 * cfg.resolution / np.tan(np.deg2rad(cfg.fov_deg) / 2)
-    col = 0.5 * cfg.resolution + f * float(d @ right) / max(depth, 1e-6)
-    row = 0.5 * cfg.resolution - f * float(d @ up) / max(depth, 1e-6)
-    return col, row, depth

@@ -22,9 +22,9 @@ from escape_jax.alfred.replay import api_step, resolve_object
 from escape_jax.alfred.scenes import alfred_config, build_plan_scene, plan_model
 from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
+from escape_jax.records import record_trajectory, write_records
 from escape_jax.sim import actions as act
 from escape_jax.sim.env import Env
-from escape_jax.train.dataset import record_trajectory, write_records
 
 
 def expert_steps(traj: dict, info) -> list[tuple[int, int, int, int]]:

@@ -23,13 +23,13 @@ import optax
 from flax import struct
 
 from escape_jax import geometry, mapping
-from escape_jax.config import SimConfig
+from escape_jax.config import CELL, SimConfig
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import normalise_frame
 from escape_jax.model.monitor import Monitor, egocentric_crop
-from escape_jax.train.config import MonitorTrainConfig
 from escape_jax.progress import Progress
-from escape_jax.train.dataset import TrajectoryDataset, batched_renderer
+from escape_jax.records import TrajectoryDataset, batched_renderer
+from escape_jax.train.config import MonitorTrainConfig
 from escape_jax.train.loop import fit
 from escape_jax.train.optim import make_optimizer
 from escape_jax.train.perception import weighted_bce
@@ -42,7 +42,7 @@ class MonitorState:
     opt_state: Any
 
 
-def agent_crop(grid_map, pose, size: int, cell: float = 0.25):
+def agent_crop(grid_map, pose, size: int, cell: float = CELL):
     """f32[size, size, K]: the egocentric crop of a map (bool or probabilities) around the agent;
     pose (x, z, yaw, horizon) is relative to the map's centre."""
     agent = geometry.cell_index(pose[:2], grid_map.shape[0], cell, jnp.zeros(2))
@@ -50,7 +50,7 @@ def agent_crop(grid_map, pose, size: int, cell: float = 0.25):
 
 
 @functools.lru_cache(maxsize=8)
-def label_crops(size: int, cell: float = 0.25):
+def label_crops(size: int, cell: float = CELL):
     """Jitted (map_label [B, G, G, 87], pose [B, 4]) -> f32[B, size, size, 87]."""
     return jax.jit(jax.vmap(lambda m, p: agent_crop(m, p, size, cell)))
 

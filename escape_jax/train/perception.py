@@ -35,9 +35,9 @@ from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
 from escape_jax.model.grounding import mask_logits
+from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
 from escape_jax.train.checkpoint import CheckpointError, load_params, read_meta
 from escape_jax.train.config import PerceptionTrainConfig
-from escape_jax.train.dataset import TrajectoryDataset, batched_renderer, window_labeller
 from escape_jax.train.loop import fit
 from escape_jax.train.optim import make_optimizer
 

@@ -1,6 +1,7 @@
 import numpy as np
 import jax.numpy as jnp
 
+from escape_jax import geometry
 from escape_jax.alfred import sizes
 
 
@@ -21,7 +22,7 @@ def test_projection_of_a_box_ahead_is_centred():
     lo, hi = jnp.array([-0.1, 1.476, 0.9]), jnp.array([0.1, 1.676, 1.1])
     box = np.asarray(sizes.project_box(lo, hi, cam, 0.0, 0.0))
     assert abs((box[0] + box[2]) / 2 - 150) < 1e-3 and abs((box[1] + box[3]) / 2 - 150) < 1.0
-    f = sizes.focal()
+    f = geometry.focal_length(sizes.IMAGE)
     assert abs((box[2] - box[0]) - 2 * f * 0.1 / 0.9) < 1e-2   # near face at depth 0.9
     # looking down 30 degrees moves it up in the image
     up = np.asarray(sizes.project_box(lo, hi, cam, 0.0, 30.0))

@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from escape_jax import geometry
 from escape_jax.categories import CLASSES, OTHER_CLASS, TYPE_ID, type_tables
 from escape_jax.config import SimConfig
 from escape_jax.sim import render as R
@@ -94,14 +95,13 @@ def test_box_at_known_pose_lands_on_predicted_pixels_with_predicted_depth():
         np.testing.assert_array_equal(fr.instance[0] == 0, want)
         np.testing.assert_allclose(fr.depth[0][want], 2.0, rtol=1e-6)
         assert (fr.instance[0][~want] == -1).all() and (fr.depth[0][~want] == 0).all()
-    # project() and intrinsics() agree with the same pinhole model
+    # geometry's pinhole, which casts the renderer's rays, puts the corners where they show
     corners = jnp.asarray([[-0.3, EYE + 0.3, 2.0], [0.4, EYE - 0.3, 2.0]])
-    uv, z = R.project(cam(), CFG, corners)
-    np.testing.assert_allclose(np.asarray(uv), [[F * -0.15 + S / 2, F * -0.15 + S / 2],
-                                                [F * 0.2 + S / 2, F * 0.15 + S / 2]], rtol=1e-5)
-    np.testing.assert_allclose(np.asarray(z), [2.0, 2.0], rtol=1e-6)
-    k = R.intrinsics(CFG)
-    np.testing.assert_allclose(k, [[F, 0, S / 2], [0, F, S / 2], [0, 0, 1]], rtol=1e-6)
+    c = geometry.camera_coords(corners - cam().pos, geometry.camera_axes(0.0, 0.0))
+    np.testing.assert_allclose(np.asarray(geometry.to_pixels(c, S)),
+                               [[F * -0.15 + S / 2, F * -0.15 + S / 2],
+                                [F * 0.2 + S / 2, F * 0.15 + S / 2]], rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(c[:, 2]), [2.0, 2.0], rtol=1e-6)
 
 
 def test_yaw_90_faces_plus_x_and_mirrors_correctly():

@@ -1,23 +1,11 @@
-"""Pose geometry agrees with the renderer's camera and honours distance and occluders."""
+"""Which poses see an object: direction, distance and occluders."""
 
 import numpy as np
 
 from escape_jax.config import SimConfig
-from escape_jax.sim.viewpoints import YAWS, pose_views, project
+from escape_jax.sim.viewpoints import YAWS, pose_views
 
 CFG = SimConfig.tiny(resolution=100)
-
-
-def test_project_follows_the_simulator_conventions():
-    # yaw 0 faces +z, 90 faces +x; positive horizon looks down; image rows grow downwards
-    col, row, depth = project([0.0, CFG.camera_height, 1.0], 0.0, 0.0, 0, 0, CFG)
-    assert abs(col - 50) < 1e-6 and abs(row - 50) < 1e-6 and abs(depth - 1.0) < 1e-9
-    col, _, depth = project([1.0, CFG.camera_height, 0.0], 0.0, 0.0, 90, 0, CFG)
-    assert abs(col - 50) < 1e-6 and depth > 0
-    col, _, _ = project([0.3, CFG.camera_height, 1.0], 0.0, 0.0, 0, 0, CFG)
-    assert col > 50                                   # +x is to the right at yaw 0
-    _, row, _ = project([0.0, CFG.camera_height - 0.5, 1.0], 0.0, 0.0, 0, 30, CFG)
-    assert abs(row - 50) < 20                         # looking down brings a low point up
 
 
 def test_pose_views_distance_direction_and_occlusion():

@@ -5,10 +5,10 @@ import pytest
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
+from escape_jax.records import TrajectoryDataset, batched_renderer
 from escape_jax.sim import actions as act
 from escape_jax.sim.actions import Action
 from escape_jax.train.collect import collect_procedural, main, planner_steps
-from escape_jax.train.dataset import TrajectoryDataset, batched_renderer
 
 
 def test_planner_steps_label_interactions_with_themselves_and_walking_with_none():

@@ -56,7 +56,7 @@ def test_monitor_trains_on_predicted_maps_and_resumes(runs, data, tmp_path):
     _, perception, _ = runs
     mcfg = MappingConfig.tiny()
     cfg = MonitorTrainConfig.tiny(steps=4, checkpoint_every=2)
-    from escape_jax.train.dataset import TrajectoryDataset
+    from escape_jax.records import TrajectoryDataset
     items, crops = predicted_crops(TrajectoryDataset(data), perception.params, mcfg, cfg.crop,
                                    cfg.crop_trajectories, cfg.crop_frames)
     assert crops.shape == (len(items), cfg.crop, cfg.crop, 87) and crops.dtype == np.uint8
@@ -141,7 +141,7 @@ def test_image_objective_trains_only_the_2d_path(data, tmp_path):
     from escape_jax import mapping
     from escape_jax.model.config import MappingConfig
     from escape_jax.config import SimConfig
-    from escape_jax.train.dataset import TrajectoryDataset, batched_renderer
+    from escape_jax.records import TrajectoryDataset, batched_renderer
     from escape_jax.train.perception import batch_at, frame_loss, image_trainable
 
     mcfg = MappingConfig.tiny(class_embed=True)

@@ -2,9 +2,9 @@
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
+from escape_jax.records import record_trajectory, write_records
 from escape_jax.sim.actions import Action
 from escape_jax.sim.env import Env
-from escape_jax.train.dataset import record_trajectory, write_records
 from tests.sim.helpers import kitchen_state
 
 SIM = SimConfig.tiny(resolution=32)
