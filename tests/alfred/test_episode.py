@@ -88,10 +88,37 @@ def test_wrong_floor_plan_is_an_error(kitchen, bedroom):
         episode.setup_episode(scene, info, bedroom[0][0], cfg)
 
 
-def test_setup_is_deterministic(bedroom):
+_SETUP_DIGEST = """
+import hashlib, sys
+import numpy as np
+from tests.alfred.conftest import _built
+from escape_jax.alfred import episode
+trajs, scene, info, cfg = _built(sys.argv[1])
+st = episode.setup_episode(scene, info, trajs[0], cfg)
+h = hashlib.sha256()
+for a in (st.obj_pos, st.obj_parent, st.scene.box_lo, st.scene.box_color):
+    h.update(np.asarray(a).tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_build_and_setup_repeat_in_another_process(bedroom):
+    """Scene building walks sets and dicts: another process, with another hash seed, builds
+    and sets up the same episode to the bit."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
     trajs, scene, info, cfg = bedroom
-    a = episode.setup_episode(scene, info, trajs[0], cfg)
-    b = episode.setup_episode(scene, info, trajs[0], cfg)
-    np.testing.assert_array_equal(np.asarray(a.obj_pos), np.asarray(b.obj_pos))
-    np.testing.assert_array_equal(np.asarray(a.obj_parent), np.asarray(b.obj_parent))
-    np.testing.assert_array_equal(np.asarray(a.scene.box_color), np.asarray(b.scene.box_color))
+    st = episode.setup_episode(scene, info, trajs[0], cfg)
+    h = hashlib.sha256()
+    for a in (st.obj_pos, st.obj_parent, st.scene.box_lo, st.scene.box_color):
+        h.update(np.asarray(a).tobytes())
+    root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ, PYTHONHASHSEED="12345", PYTHONPATH=root)
+    out = subprocess.run([sys.executable, "-c", _SETUP_DIGEST, info.name], env=env, cwd=root,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[-1] == h.hexdigest()

@@ -68,15 +68,15 @@ def test_procedural_metrics_lines(env):
 
 
 def test_expert_puts_into_a_receptacle_inside_a_closed_cabinet(env):
+    """Kitchen seed 234 (the first of 200-259 to do so) puts every movable receptacle of its
+    task, a Pan, in a closed openable: the expert must open it to take one."""
     tb = cat.type_tables()
-    for seed in range(200, 260):
-        state, info, spec = procgen.generate_episode(
-            "Kitchen", seed, CFG, task_type="pick_and_place_with_movable_recep")
-        mugs = [i for i, t in enumerate(info.types) if t == spec.mrecep_target]
-        if all(tb["openable"][cat.TYPE_ID[info.types[info.extra["parent"][i]]]] for i in mugs):
-            break
-    else:
-        pytest.skip("no seed puts every movable receptacle in a closed openable")
+    state, info, spec = procgen.generate_episode(
+        "Kitchen", 234, CFG, task_type="pick_and_place_with_movable_recep")
+    pans = [i for i, t in enumerate(info.types) if t == spec.mrecep_target]
+    parents = [info.types[info.extra["parent"][i]] for i in pans]
+    assert spec.mrecep_target == "Pan" and pans and parents == ["Fridge"] * len(pans)
+    assert all(tb["openable"][cat.TYPE_ID[p]] for p in parents)
     res = solve(state, info, spec, env)
     assert res.success, res.error
     acts = [a for a, _ in res.actions]
