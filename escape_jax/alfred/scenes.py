@@ -31,13 +31,11 @@ import numpy as np
 from escape_jax import categories as cat
 from escape_jax.alfred import sizes
 from escape_jax.alfred.data import load_layout, read_json, room_type
-from escape_jax.config import SimConfig, with_overrides
+from escape_jax.config import CAMERA_HEIGHT, CELL, SimConfig, with_overrides
 from escape_jax.errors import UserError
 from escape_jax.sim.builder import SceneBuilder, add_openable
 from escape_jax.sim.state import MAX_SHELVES
 
-CELL = 0.25
-CAMERA_HEIGHT = 1.576    # above the floor (alfred.md section 8)
 NAV_MARGIN = 0.15        # furniture keeps this far from the centre of a navigable cell
 WALL_THICK = 0.1
 MIN_CEILING = 2.6

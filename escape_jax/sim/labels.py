@@ -12,7 +12,7 @@
   whatever the current subgoal is, so that the monitor fires while the agent walks past a
   target (its purpose: preempting the plan). Until 2026-12-15 it was the classes on which the
   current subgoal's own action would succeed, all False while walking; records of that kind
-  are refused by `train.dataset.read_record`.
+  are refused by `records.read_record`.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from escape_jax import categories as cat
 from escape_jax import geometry
-from escape_jax.config import SimConfig
+from escape_jax.config import CELL, SimConfig
 from escape_jax.sim import actions as act
 from escape_jax.sim.state import WorldState
 
@@ -41,7 +41,7 @@ def lift_pixels(depth: jax.Array, xz: jax.Array, yaw, horizon, cfg: SimConfig) -
 
 def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
                depth: jax.Array, state: WorldState, origin_xz: jax.Array,
-               cfg: SimConfig, cell: float = 0.25) -> jax.Array:
+               cfg: SimConfig, cell: float = CELL) -> jax.Array:
     """The cumulative map label after observing one more frame (bool[G,G,87])."""
     return update_map_at(map_label, semantic, instance, depth, state.agent_xz, state.yaw,
                          state.horizon, origin_xz, cfg, cell)
@@ -49,7 +49,7 @@ def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
 
 def update_map_at(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
                   depth: jax.Array, xz, yaw, horizon, origin_xz: jax.Array,
-                  cfg: SimConfig, cell: float = 0.25) -> jax.Array:
+                  cfg: SimConfig, cell: float = CELL) -> jax.Array:
     """`update_map` from a camera pose given as numbers: the agent's oracle perception lifts
     the true depth with its own dead-reckoned pose in its own start frame."""
     g = map_label.shape[0]
