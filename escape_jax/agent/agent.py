@@ -60,9 +60,9 @@ class Agent:
         self.start(subgoals, task_type, start_horizon, self.seed if seed is None else seed)
 
     def start(self, subgoals, task_type: str, start_horizon: int, seed: int) -> None:
+        """Start an episode from ready subgoals (what `reset` and the batched driver call)."""
         self.policy = Policy(subgoals, self.cfg, seed, task_type, start_horizon)
-        self._state = self.perception.init(1)
-        self._ok = True
+        self._state = None
 
     # the three calls a batched driver makes, in this order, once per step
     def observe(self, last_ok: bool) -> None:
@@ -79,6 +79,8 @@ class Agent:
         if self.policy is None:
             raise RuntimeError("call reset() before act()")
         self.observe(last_ok)
+        if self._state is None:
+            self._state = self.perception.init(1)
         classes = np.asarray([self.wants()], np.int32)
         batch = lambda x: jax.tree.map(lambda a: jnp.asarray(a)[None], x)  # noqa: E731
         self._state, view = self.perception.step(

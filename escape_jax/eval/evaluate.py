@@ -1,0 +1,193 @@
+"""`escape evaluate`: the ESCAPE agent on ALFRED episodes of the embedded simulator.
+
+An output folder holds one configuration: `config.json` (what was run), the episode lines
+(`episodes.jsonl`, or `episodes.shard-I-of-N.jsonl` per shard) and, once complete,
+`summary.json` with the metrics. A folder holding another configuration's lines is refused,
+and so are lines already there without `--resume`: nothing written is ever overwritten.
+`escape evaluate merge DIR` checks the shards and writes the merged lines and summary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+from escape_jax.errors import UserError
+from escape_jax.eval import episodes as E
+
+DEFAULT_EPISODES = None         # the whole split
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    split: str = "valid_seen"
+    data: str | None = None
+    layouts: str | None = None
+    episodes: int | None = DEFAULT_EPISODES
+    perception: str = "escape"
+    instructions: str = "steps"
+    language: str = "parser"
+    aep: bool = True
+    seed: int = 0
+    perception_dir: str | None = None
+    monitor_dir: str | None = None
+    parser_dir: str | None = None
+
+    def check(self) -> None:
+        from escape_jax.agent.perception import SOURCES
+        from escape_jax.alfred.data import SPLITS
+
+        if self.data is None and self.split not in SPLITS:
+            raise UserError(f"unknown split {self.split!r}; known: {', '.join(SPLITS)} "
+                             "(or give --data FILE)")
+        if self.perception not in SOURCES:
+            raise UserError(f"unknown --perception {self.perception!r}; known: "
+                             f"{', '.join(SOURCES)}")
+        if self.instructions not in ("steps", "goal"):
+            raise UserError(f"--instructions must be steps or goal, got {self.instructions!r}")
+        if self.language not in ("parser", "oracle"):
+            raise UserError(f"--language must be parser or oracle, got {self.language!r}")
+        for name in ("perception_dir", "monitor_dir", "parser_dir", "layouts"):
+            path = getattr(self, name)
+            if path is not None and not Path(path).exists():
+                raise FileNotFoundError(f"--{name.replace('_', '-')} {path}: no such folder")
+
+    def default_out(self) -> Path:
+        name = self.split if self.data is None else Path(self.data).stem
+        tag = f"{name}-{self.perception}-{self.instructions}-{self.language}"
+        tag += "" if self.aep else "-noaep"
+        tag += f"-s{self.seed}" + (f"-n{self.episodes}" if self.episodes else "")
+        return Path("runs/evaluate") / tag
+
+
+def _lines_file(out: Path, shard: tuple[int, int]) -> Path:
+    return out / ("episodes.jsonl" if shard[1] == 1 else
+                  f"episodes.shard-{shard[0]}-of-{shard[1]}.jsonl")
+
+
+def read_lines(path: Path) -> list[dict]:
+    """The complete lines of an episodes file (a line cut by a crash is dropped)."""
+    if not path.exists():
+        return []
+    out = []
+    for raw in path.read_text().splitlines():
+        try:
+            out.append(json.loads(raw))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def _prepare(out: Path, cfg: EvalConfig, shard, resume: bool) -> list[dict]:
+    """Create or check the output folder; the lines already written (empty unless resuming)."""
+    want = dataclasses.asdict(cfg)
+    cfg_file = out / "config.json"
+    if cfg_file.exists():
+        have = json.loads(cfg_file.read_text())
+        diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+        if diff:
+            raise UserError(f"{out} holds the lines of another configuration (differs in "
+                             f"{', '.join(diff)}); use another --out")
+    path = _lines_file(out, shard)
+    done = read_lines(path)
+    if done and not resume:
+        raise UserError(f"{path} already holds {len(done)} episodes; pass --resume to go on "
+                         f"or use another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_file.write_text(json.dumps(want, indent=1))
+    if path.exists():                    # drop a half-written last line before appending
+        path.write_text("".join(json.dumps(l) + "\n" for l in done))
+    return done
+
+
+def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool = False,
+         video=None, as_json: bool = False, quiet: bool = False) -> int:
+    from escape_jax.agent import perception as P
+    from escape_jax.progress import Progress
+
+    cfg.check()
+    out = Path(out) if out else cfg.default_out()
+    specs, sim = E.alfred_specs(cfg.split, cfg.data, cfg.layouts)
+    chosen = E.select(specs, cfg.episodes, shard)
+    done = _prepare(out, cfg, shard, resume)
+    seen = {l["id"] for l in done}
+    todo = [s for s in chosen if s.id not in seen]
+    source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir)
+    expert = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
+    path = _lines_file(out, shard)
+    lines = list(done)
+    t0 = time.time()
+
+    with Progress(len(chosen), f"evaluate {cfg.perception}", quiet=quiet) as bar:
+        bar.update(len(done))
+
+        def write(line):
+            with path.open("a") as f:
+                f.write(json.dumps(line) + "\n")
+            lines.append(line)
+            hours = max(time.time() - t0, 1e-6) / 3600
+            bar.update(1, sr=sum(l["success"] for l in lines) / len(lines),
+                       eps_per_h=(len(lines) - len(done)) / hours)
+
+        E.run(todo, source, language=cfg.language, instructions=cfg.instructions, aep=cfg.aep,
+              seed=cfg.seed, batch=batch, sim_cfg=sim, parser_dir=cfg.parser_dir, expert=expert,
+              on_line=write, video_dir=video)
+    if shard[1] > 1:
+        print(f"shard {shard[0]}/{shard[1]}: {len(lines)} episodes in {path}; "
+              f"`escape evaluate merge {out}` once every shard is done", file=sys.stderr)
+        return 0
+    return _report(out, cfg, lines, as_json)
+
+
+def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool) -> int:
+    summary = E.summarise(lines)
+    summary["config"] = dataclasses.asdict(cfg)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    flags = [f for f, on in (("ORACLE perception", cfg.perception == "oracle"),
+                             ("GT masks", cfg.perception == "gt-masks"),
+                             ("oracle language", cfg.language == "oracle")) if on]
+    if as_json:
+        for line in E.metric_lines(summary, dataclasses.asdict(cfg)):
+            print(json.dumps(line))
+    else:
+        print(f"{cfg.split} {cfg.perception} {cfg.instructions} {cfg.language}"
+              f"{'' if cfg.aep else ' w/o AEP'}{' [' + ', '.join(flags) + ']' if flags else ''}"
+              f": {summary['episodes']} episodes, parse accuracy {summary['parse_accuracy']:.3f}")
+        print(E.format_table(summary))
+        print(f"lines in {out}")
+    return 0
+
+
+def merge(out, as_json: bool = False) -> int:
+    """Combine the shards of a folder: every shard must be complete."""
+    out = Path(out)
+    cfg_file = out / "config.json"
+    if not cfg_file.exists():
+        raise FileNotFoundError(f"{out}: no config.json (not an escape evaluate folder)")
+    cfg = EvalConfig(**json.loads(cfg_file.read_text()))
+    files = sorted(out.glob("episodes.shard-*-of-*.jsonl"))
+    if not files:
+        raise UserError(f"{out}: no shard files (episodes.shard-I-of-N.jsonl) to merge")
+    n = {int(f.stem.split("-of-")[1]) for f in files}
+    if len(n) != 1:
+        raise UserError(f"{out}: shards of different counts {sorted(n)}")
+    n = n.pop()
+    specs, _ = E.alfred_specs(cfg.split, cfg.data, cfg.layouts)
+    lines, missing = [], []
+    for i in range(n):
+        want = {s.id for s in E.select(specs, cfg.episodes, (i, n))}
+        got = read_lines(_lines_file(out, (i, n)))
+        have = {l["id"] for l in got}
+        if want - have:
+            missing.append(f"shard {i}/{n}: {len(want - have)} of {len(want)} episodes missing")
+        lines += got
+    if missing:
+        raise UserError(f"{out}: incomplete; " + "; ".join(missing) + " (rerun them with "
+                         "--resume --shard I/N)")
+    order = {s.id: k for k, s in enumerate(specs)}
+    lines.sort(key=lambda l: order.get(l["id"], 0))
+    (out / "episodes.jsonl").write_text("".join(json.dumps(l) + "\n" for l in lines))
+    return _report(out, cfg, lines, as_json)
