@@ -9,6 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = str(Path(__file__).resolve().parents[2])
@@ -23,13 +24,10 @@ DEVICES = textwrap.dedent("""
     cfg = PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2)
     one = train(cfg, data, root + "/one", num_devices=1, quiet=True)
     two = train(cfg, data, root + "/two", num_devices=2, quiet=True)
-    diff = max(float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
-               for a, b in zip(jax.tree.leaves(one.params), jax.tree.leaves(two.params)))
+    for name, st in (("one", one), ("two", two)):
+        np.savez(f"{root}/{name}.npz", *[np.asarray(x) for x in jax.tree.leaves(st.params)])
     rows = [json.loads(open(root + f"/{k}/metrics.jsonl").read().splitlines()[-1]) for k in ("one", "two")]
-    leaves = [np.asarray(x, np.float64) for x in jax.tree.leaves(one.params)]
-    print(json.dumps({"param_diff": diff, "loss_one": rows[0]["loss"], "loss_two": rows[1]["loss"],
-                      "abs_sum_one": float(sum(np.abs(l).sum() for l in leaves)),
-                      "first_one": float(leaves[0].ravel()[0])}))
+    print(json.dumps({"loss_one": rows[0]["loss"], "loss_two": rows[1]["loss"]}))
 """)
 
 PROCESSES = textwrap.dedent("""
@@ -45,10 +43,10 @@ PROCESSES = textwrap.dedent("""
     assert jax.process_count() == n and jax.device_count() == n, jax.devices()
     st = train(PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2), data, f"{root}/run",
                quiet=True)
-    leaves = [np.asarray(x.addressable_data(0), np.float64) for x in jax.tree.leaves(st.params)]
+    np.savez(f"{root}/process_{pid}.npz",
+             *[np.asarray(x.addressable_data(0)) for x in jax.tree.leaves(st.params)])
     rows = open(f"{root}/run/metrics.jsonl").read().splitlines() if pid == 0 else []
-    print(json.dumps({"abs_sum": float(sum(np.abs(l).sum() for l in leaves)),
-                      "first": float(leaves[0].ravel()[0]), "log_rows": len(rows),
+    print(json.dumps({"log_rows": len(rows),
                       "loss": json.loads(rows[-1])["loss"] if rows else None}))
 """)
 
@@ -61,17 +59,30 @@ def one_and_two_devices(tmp_path_factory, toy_data):
     out = subprocess.run([sys.executable, "-c", DEVICES, str(root), str(toy_data)], env=env,
                          capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return json.loads(out.stdout.strip().splitlines()[-1]), root
+
+
+def _leaves(path):
+    with np.load(path) as z:
+        return [z[f"arr_{i}"] for i in range(len(z.files))]
+
+
+def _assert_same_params(got, want):
+    """Every leaf of the params, element by element, within 1e-5."""
+    assert len(got) == len(want) > 0
+    for i, (g, w) in enumerate(zip(got, want)):
+        assert g.shape == w.shape, i
+        np.testing.assert_allclose(g, w, rtol=0, atol=1e-5, err_msg=f"leaf {i}")
 
 
 def test_two_devices_match_one(one_and_two_devices):
-    res = one_and_two_devices
+    res, root = one_and_two_devices
     assert abs(res["loss_one"] - res["loss_two"]) <= 1e-5 * max(1.0, abs(res["loss_one"]))
-    assert res["param_diff"] < 1e-5
+    _assert_same_params(_leaves(root / "two.npz"), _leaves(root / "one.npz"))
 
 
 def test_two_processes_match_one_device(tmp_path, one_and_two_devices, toy_data):
-    one, n = one_and_two_devices, 2
+    (one, root), n = one_and_two_devices, 2
     env = dict(os.environ, PYTHONPATH=ROOT)
     env.pop("XLA_FLAGS", None)
     with socket.socket() as s:
@@ -87,6 +98,5 @@ def test_two_processes_match_one_device(tmp_path, one_and_two_devices, toy_data)
     lead, other = [json.loads(o.strip().splitlines()[-1]) for o, _ in outs]
     assert lead["log_rows"] == 2 and other["log_rows"] == 0      # one writer for the log
     assert abs(lead["loss"] - one["loss_one"]) <= 1e-5 * max(1.0, abs(one["loss_one"]))
-    for r in (lead, other):                                       # replicated, equal params
-        assert abs(r["abs_sum"] - one["abs_sum_one"]) <= 1e-5 * one["abs_sum_one"]
-        assert abs(r["first"] - one["first_one"]) <= 1e-5
+    for pid in range(n):                                          # replicated, equal params
+        _assert_same_params(_leaves(tmp_path / f"process_{pid}.npz"), _leaves(root / "one.npz"))
