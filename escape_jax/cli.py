@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 
 from escape_jax.errors import UserError
 from escape_jax.eval import PERCEPTION_TRAJECTORIES
@@ -179,7 +181,10 @@ def cmd_eval_perception(a) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="escape", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="escape", description=__doc__.split("\n")[0],
+        epilog=f"Compiled functions are kept between runs in JAX's persistent cache, "
+               f"${CACHE_ENV} (default ~/.cache/escape_jax/jax); {CACHE_ENV}=off turns it off.")
     sub = ap.add_subparsers(dest="group", required=True)
 
     sim = sub.add_parser("sim", help="the embedded household simulator").add_subparsers(
@@ -295,8 +300,36 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+CACHE_ENV = "ESCAPE_COMPILE_CACHE"   # a folder for JAX's compilation cache, or "off"
+
+
+def compile_cache_dir() -> Path | None:
+    """Where `escape` keeps JAX's persistent compilation cache: $ESCAPE_COMPILE_CACHE, else
+    $XDG_CACHE_HOME/escape_jax/jax (~/.cache/... by default), per user; None when the
+    variable says "off" (or "0"). A cached compile is read back instead of redone, so a
+    command's second start skips most of its compile time."""
+    value = os.environ.get(CACHE_ENV, "")
+    if value.lower() in ("off", "0", "no", "false"):
+        return None
+    if value:
+        return Path(value).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "escape_jax" / "jax"
+
+
+def _use_compile_cache() -> None:
+    folder = compile_cache_dir()
+    if folder is None:
+        return
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _use_compile_cache()
     try:
         return int(args.fn(args) or 0)
     except (UserError, FileNotFoundError) as e:     # bad input; anything else is a bug

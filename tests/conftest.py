@@ -12,6 +12,7 @@ import os
 import jax
 import pytest
 
+os.environ["ESCAPE_COMPILE_CACHE"] = "off"   # the CLI's cache stays out of the tests (test_cli)
 if os.environ.get("ESCAPE_TEST_XLA_OPT") != "1":
     os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "1"
     jax.config.update("jax_disable_most_optimizations", True)

@@ -60,3 +60,17 @@ def test_expert_style_options_parse():
     assert a.instances == "alfred" and a.near_weight is None      # planner.NEAR_WEIGHT
     assert cli.main(["train", "perception", "--data", "d", "--workdir", "w",
                      "--map-set", "pooling=max"]) == 2
+
+
+def test_the_compile_cache_is_per_user_and_can_be_turned_off(monkeypatch, tmp_path):
+    monkeypatch.delenv("ESCAPE_COMPILE_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cli.compile_cache_dir() == tmp_path / "escape_jax" / "jax"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert cli.compile_cache_dir() == tmp_path / ".cache" / "escape_jax" / "jax"
+    monkeypatch.setenv("ESCAPE_COMPILE_CACHE", str(tmp_path / "mine"))
+    assert cli.compile_cache_dir() == tmp_path / "mine"
+    for off in ("off", "0", "OFF"):
+        monkeypatch.setenv("ESCAPE_COMPILE_CACHE", off)
+        assert cli.compile_cache_dir() is None

@@ -115,11 +115,9 @@ class ParserBundle(_Predictor):
     def max_len(self) -> int:
         return self.config.max_len
 
-    @functools.cached_property
+    @property
     def _logp(self):
-        model = Parser(self.config)
-        return jax.jit(lambda params, ids: {f: jax.nn.log_softmax(v) for f, v in
-                                            model.apply({"params": params}, ids).items()})
+        return _log_probs(self.config)
 
     def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Decoded label indices per field (B,) and joint log-probabilities (B,)."""
@@ -203,7 +201,18 @@ def _bucket(n: int, max_len: int) -> int:
     return min(b, max_len)
 
 
+@functools.lru_cache(maxsize=8)
+def _log_probs(config: ParserConfig):
+    """Jitted (params, ids) -> per-field log-probabilities, one per config: the members of an
+    ensemble that share a config share its traces and compiles (7 parsers, 2 configs)."""
+    model = Parser(config)
+    return jax.jit(lambda params, ids: {f: jax.nn.log_softmax(v) for f, v in
+                                        model.apply({"params": params}, ids).items()})
+
+
+@functools.lru_cache(maxsize=8)
 def _template_params(config: ParserConfig):
+    """The params' shapes for a config, traced once per config (loading reads many parsers)."""
     ids = jnp.zeros((1, 32), jnp.int32)
     return jax.eval_shape(lambda: Parser(config).init(jax.random.PRNGKey(0), ids))["params"]
 
