@@ -464,7 +464,9 @@ def _onto_pivot(pivot: np.ndarray, off: np.ndarray, half: np.ndarray, cams: list
 
 def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = None,
                fit_steps: int = 300) -> PlanModel:
-    """The host-side model of one floor plan from its layout files and trajectories."""
+    """The host-side model of one floor plan from its layout files and trajectories: fitted
+    fixtures that hold what the episodes put on them, carved so that nothing blocks what the
+    experts saw, inside walls around the reachable region."""
     trajs = [t for t in trajs if t["scene"]["floor_plan"] == floor_plan]
     try:
         lay = load_layout(floor_plan, layouts)
@@ -476,10 +478,27 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
                          "come from the trajectories")
     floor_y = float(np.median([sizes.floor_height(t) for t in trajs]))
     nav = nav_cells(lay["layout"], trajs)
-    openable = lay["openable"]
-    ids = fixed_object_ids(trajs, openable)
+    ids = fixed_object_ids(trajs, lay["openable"])
+    fixtures, assets = _fit_fixtures(trajs, ids, lay["openable"], nav, floor_y, fit_steps)
+    boxes_seen = _hold_what_lies_on_them(fixtures, trajs, ids, assets, floor_y)
+    for f in fixtures:                         # growing may have crept onto the floor cells
+        f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
+        if f.surf_lo is not None:              # the surface keeps what it has to hold
+            s_lo, s_hi = f.surf_lo, f.surf_hi
+            _set_surface(f)
+            f.surf_lo[[0, 2]] = np.minimum(s_lo[[0, 2]], f.surf_lo[[0, 2]])
+            f.surf_hi[[0, 2]] = np.maximum(s_hi[[0, 2]], f.surf_hi[[0, 2]])
+    _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y)
+    for f in fixtures:
+        if f.type in SHELVED:
+            _fit_shelves(f, boxes_seen)
+    return _enclose(floor_plan, floor_y, nav, fixtures, assets, boxes_seen, trajs, lay["objects"])
 
-    # fit boxes: fixtures per objectId (world frame), movables per asset (own frame)
+
+def _fit_fixtures(trajs, ids, openable, nav, floor_y, fit_steps):
+    """(fixtures, assets): every fixed objectId's box fitted to the recorded 2D boxes (world
+    frame, from its type's prior), and the movable assets' boxes (own frame) where the fit
+    stays near the type's."""
     samples = sizes.instance_samples([t for t in trajs if "plan" in t])
     faces = {oid: _facing(oid, openable, samples, nav) for oid in ids}
     prior = {}
@@ -517,9 +536,13 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
         f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
         _set_surface(f)
         fixtures.append(f)
+    return fixtures, assets
 
-    # every object pose of every episode: held by the fixture the expert took it from, else
-    # by a fixture whose surface holds it, else by the nearest compatible one close by
+
+def _hold_what_lies_on_them(fixtures, trajs, ids, assets, floor_y) -> list:
+    """Every object pose of every episode (returned as boxes) is held by the fixture the
+    expert took it from, else by a fixture whose surface holds it, else by the nearest
+    compatible one close by; a top surface is then no higher than what rests on it."""
     boxes_seen = []
     for t in trajs:
         took = _took_from(t, ids)
@@ -538,7 +561,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
         j = _nearest_holder(fixtures, lo, hi)
         if j >= 0:
             _grow_to_hold(fixtures[j], lo, hi)
-    bottoms = defaultdict(list)                # a top surface is no higher than what rests on it
+    bottoms = defaultdict(list)
     for lo, hi in boxes_seen:
         j = _support(fixtures, lo, hi)
         if j >= 0:
@@ -548,14 +571,12 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
         if f.type not in BINS and min(bs) < f.hi[1]:
             f.hi[1] = max(min(bs), f.lo[1] + 0.02)
             _set_surface(f)
-    for f in fixtures:                         # growing may have crept onto the floor cells
-        f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
-        if f.surf_lo is not None:              # the surface keeps what it has to hold
-            s_lo, s_hi = f.surf_lo, f.surf_hi
-            _set_surface(f)
-            f.surf_lo[[0, 2]] = np.minimum(s_lo[[0, 2]], f.surf_lo[[0, 2]])
-            f.surf_hi[[0, 2]] = np.maximum(s_hi[[0, 2]], f.surf_hi[[0, 2]])
+    return boxes_seen
 
+
+def _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y) -> None:
+    """Fixtures give way to the objects that stood in them, to every line of sight from an
+    expert's eye to its target, to basins' holes and to each other (shelves become boards)."""
     for f in fixtures:
         if f.type not in BINS:
             for lo, hi in boxes_seen:
@@ -581,10 +602,11 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
                         g.type in cat.OPENABLE or vol(g) < vol(f)):
                     _carve_fixture(f, g, floor_y)
 
-    for f in fixtures:
-        if f.type in SHELVED:
-            _fit_shelves(f, boxes_seen)
 
+def _enclose(floor_plan, floor_y, nav, fixtures, assets, boxes_seen, trajs, objects) -> PlanModel:
+    """The room around it all: the region the cells, the fixtures, the objects and the lines
+    of sight cover (with the layout's objects no episode showed placed in it), its walls and a
+    ceiling above the tallest fixture."""
     ceiling_y = max(floor_y + MIN_CEILING, max([f.hi[1] for f in fixtures], default=0.0) + 0.1)
     extra = set()
     for lo, hi in boxes_seen:
@@ -594,7 +616,7 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
             if s["fresh"]:
                 extra.update(_sight_cells(s["cam"][[0, 2]], s["pos"][[0, 2]]))
     region = _region(nav, [(f.lo, f.hi) for f in fixtures], extra)
-    _place_missing(fixtures, lay["objects"], trajs, region, nav | extra, floor_y, floor_plan)
+    _place_missing(fixtures, objects, trajs, region, nav | extra, floor_y, floor_plan)
     region = _region(nav, [(f.lo, f.hi) for f in fixtures], extra)
     walls = _walls(region, floor_y, ceiling_y)
     cells = np.array(sorted(region), np.float32) * CELL
