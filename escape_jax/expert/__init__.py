@@ -1,1 +1,2 @@
-"""The full-knowledge expert planner: BFS navigation, ALFRED's subgoal sequences, the loop."""
+"""The full-knowledge expert planner: BFS navigation (nav), where to stand (poses), ALFRED's
+subgoal sequences (planner), the runs over episodes (run)."""

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -297,16 +297,145 @@ def _slot_owner(cs, j):
     return jnp.sum((cs[..., None, :] <= j[..., :, None]).astype(jnp.int32), axis=-1)
 
 
+class _View(NamedTuple):
+    """What every pass of one fast render reads: the yawed boxes, the frustum's candidates and
+    the per-row ray terms (y and z slab inverses, the faces they enter), with the static sizes."""
+
+    lo: jax.Array            # f32[P,3] yawed-frame boxes
+    hi: jax.Array
+    hface: jax.Array         # i32[P] hollow face in the yawed frame, or -1
+    fcs: jax.Array           # i32[P] inclusive cumsum of the frustum candidates
+    xw: jax.Array            # world axis of x' (0 or 2); zw = 2 - xw
+    idy: jax.Array           # f32[S,1] 1 / the rows' y direction
+    idz: jax.Array
+    yface: jax.Array         # i32[S,1] face a row's ray enters along y (2 or 3)
+    zface: jax.Array
+    p: int                   # boxes
+    q_n: int                 # boxes per frame pass
+    k_n: int                 # slots per row pass
+    bits: int                # tag bits of a key
+    s: int                   # resolution
+    mid: int                 # columns [0, mid) look left (x' < 0)
+
+
+def _box_rows(v: _View, c):
+    """Frame pass c's boxes (the c-th q_n frustum candidates) against every row: their y/z
+    slab interval [a1, f], entry and exit face codes, and the x'/t range each covers."""
+    qb = _slot_owner(v.fcs, c * v.q_n + jnp.arange(v.q_n))                # [Q] box index
+    qv = qb < v.p
+    qb = jnp.minimum(qb, v.p - 1)
+    ql, qh, qf = v.lo[qb], v.hi[qb], v.hface[qb]
+    ty1, ty2 = ql[None, :, 1] * v.idy, qh[None, :, 1] * v.idy
+    tz1, tz2 = ql[None, :, 2] * v.idz, qh[None, :, 2] * v.idz
+    tyn, tzn = jnp.minimum(ty1, ty2), jnp.minimum(tz1, tz2)
+    tyf, tzf = jnp.maximum(ty1, ty2), jnp.maximum(tz1, tz2)
+    a, f = jnp.maximum(tyn, tzn), jnp.minimum(tyf, tzf)
+    ent_y = tyn >= tzn
+    zw = 2 - v.xw
+    a1 = jnp.maximum(a, NEAR)
+    tb = jnp.maximum(f, NEAR)
+    lx, hx = ql[None, :, 0], qh[None, :, 0]
+    xmin = jnp.where(lx < 0, lx / a1, lx / tb)
+    xmax = jnp.where(hx > 0, hx / a1, hx / tb)
+    return dict(ql=ql, qh=qh, qf=qf, a1=a1, f=f,
+                hyz=jnp.where(ent_y, v.yface, v.zface) == qf[None, :],
+                ent_code=jnp.where(ent_y, 2, 2 * zw),                      # entry axis * 2
+                ext_code=jnp.where(tyf <= tzf, 3, 2 * zw + 1),             # exit axis * 2 + 1
+                row_ok=qv[None, :] & (a1 <= f), xmin=xmin, xmax=xmax,
+                margin=1e-4 * (1.0 + jnp.abs(xmin) + jnp.abs(xmax)),
+                tag8=(qb << _CODE_BITS)[None, :])
+
+
+def _half_slots(v: _View, rows: dict, side: int, x_range):
+    """Per (row, box) slot counts of one image half (0 left, 1 right): a box its rows see
+    takes one slot, a hollow one three (side, far side, back), laid out by cumsum `cs`."""
+    x0, x1 = x_range[side]
+    qf, ql, qh = rows["qf"], rows["ql"], rows["qh"]
+    cand = rows["row_ok"] & (rows["xmax"] >= x0 - rows["margin"]) & (
+        rows["xmin"] <= x1 + rows["margin"])
+    hx_face = qf[None, :] == (1 if side == 0 else 0)      # hollow x face entered here
+    mode_b = hx_face & ~rows["hyz"]
+    hollow = rows["hyz"] | mode_b
+    n = jnp.where(cand, jnp.where(hollow, 3, 1), 0)
+    pn, pf = (qh[:, 0], ql[:, 0]) if side == 0 else (ql[:, 0], qh[:, 0])
+    return dict(n=n, cs=_cumsum(n), hollow=hollow, mode_b=mode_b, pn=pn[None, :], pf=pf[None, :])
+
+
+def _slot_params(v: _View, rows: dict, hv: dict, j):
+    """Per (row, slot) thin-box parameters of slots j (i32[K]) of one half."""
+    s, q_n = v.s, v.q_n
+    valid = j[None, :] < hv["cs"][:, -1:]
+    rows_q = (jnp.arange(s, dtype=jnp.int32) * q_n)[:, None]
+    flat = jnp.minimum(_slot_owner(hv["cs"], j[None, :]), q_n - 1) + rows_q
+    g = lambda x: jnp.broadcast_to(x, (s, q_n)).reshape(-1)[flat]  # noqa: E731
+    sub = j[None, :] - g(hv["cs"] - hv["n"])
+    a_, f_ = g(rows["a1"]), g(rows["f"])
+    hol, mb = g(hv["hollow"]), g(hv["mode_b"])
+    pn, pf = g(hv["pn"]), g(hv["pf"])
+    ec, xc, tg = g(rows["ent_code"]), g(rows["ext_code"]), g(rows["tag8"])
+    cxn = 2 * v.xw
+    # sub-slot 0: solid box / side face (mode A) / entry face (mode B)
+    s0 = ~hol | (sub == 0)
+    A = jnp.where(s0, a_, jnp.where(sub == 1, a_, f_))
+    F = jnp.where(s0 & mb, a_, f_)
+    PN = jnp.where(s0 | (sub == 2), pn, pf)
+    PF = jnp.where(s0 & hol & ~mb, pn, pf)
+    code_x = jnp.where(~hol, cxn, jnp.where(s0, jnp.where(mb, ec, cxn),
+                                            jnp.where(sub == 1, cxn + 1, xc)))
+    code_yz = jnp.where(~hol, ec, code_x)
+    A = jnp.where(valid, A, jnp.inf)
+    F = jnp.where(valid, F, -jnp.inf)
+    return A, F, PN, PF, tg | code_x, tg | code_yz
+
+
+def _row_pass(v: _View, rows: dict, halves, inv_cols, ic, bests):
+    """Slots [ic * k_n, (ic + 1) * k_n) of each half tested at every pixel of their rows: the
+    nearest key so far per pixel."""
+    j = ic * v.k_n + jnp.arange(v.k_n)
+    out = []
+    for side in (0, 1):
+        hv, b = halves[side], bests[side]
+        if hv is None:
+            out.append(b)
+            continue
+        A, F, PN, PF, TX, TYZ = _slot_params(v, rows, hv, j)
+        inv = inv_cols[side][None, :]
+        for k in range(v.k_n):
+            txn, txf = PN[:, k:k + 1] * inv, PF[:, k:k + 1] * inv
+            a_k = A[:, k:k + 1]
+            tn, tf = jnp.maximum(a_k, txn), jnp.minimum(F[:, k:k + 1], txf)
+            tag = jnp.where(txn >= a_k, TX[:, k:k + 1], TYZ[:, k:k + 1])
+            b = jnp.minimum(b, jnp.where(tn <= tf, _pack(tn, tag, v.bits), jnp.inf))
+        out.append(b)
+    return tuple(out)
+
+
+def _frame_pass(v: _View, inv_cols, x_range, carry):
+    """One frame pass: its q_n boxes, then row passes until every slot they fill is tested."""
+    c, best, passes = carry
+    rows = _box_rows(v, c)
+    halves = [None if side == 0 and v.mid == 0 else _half_slots(v, rows, side, x_range)
+              for side in (0, 1)]
+    need = functools.reduce(jnp.maximum, [jnp.max(hv["cs"][:, -1])
+                                          for hv in halves if hv is not None])
+    n_rows, bests = jax.lax.while_loop(
+        lambda rc: rc[0] * v.k_n < need,
+        lambda rc: (rc[0] + 1, _row_pass(v, rows, halves, inv_cols, rc[0], rc[1])),
+        (jnp.int32(1), _row_pass(v, rows, halves, inv_cols, jnp.int32(0), best)))
+    return c + 1, bests, passes + n_rows
+
+
 def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
                   frame_chunk: int = DEFAULT_FRAME_CHUNK, with_stats: bool = False,
                   batch_as_map: bool = True) -> Callable[..., Frame]:
     """The fast renderer for `cfg`: `render(prims, cam, light_dir, light_tint, ambient,
     obj_type) -> Frame`, pure, jittable and vmappable.
 
-    `frame_chunk` boxes meeting the frustum are handled per outer pass, `row_chunk` slots per
-    half-row per inner pass; both only trade speed, never exactness. Yaw must be a multiple of
-    90 degrees (it is snapped); use `render_reference` for other yaws. `with_stats=True` makes
-    it return (Frame, {frame_passes, row_passes, frustum_boxes}) for benchmarks and tests.
+    `frame_chunk` boxes meeting the frustum are handled per outer pass (`_frame_pass`),
+    `row_chunk` slots per half-row per inner pass (`_row_pass`); both only trade speed, never
+    exactness. Yaw must be a multiple of 90 degrees (it is snapped); use `render_reference`
+    for other yaws. `with_stats=True` makes it return (Frame, {frame_passes, row_passes,
+    frustum_boxes}) for benchmarks and tests.
 
     Under `vmap` (with `batch_as_map`) the frames of a batch are rendered one after another
     (`lax.map`): each then runs only the passes it needs and its buffers stay in cache, where a
@@ -317,7 +446,7 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
                          f"frame_chunk={frame_chunk}")
     s = cfg.resolution
     off = _pixel_offsets(cfg)
-    mid = s // 2                                   # columns [0, mid) look left (x' < 0)
+    mid = s // 2
     tan_half = math.tan(math.radians(cfg.fov_deg) / 2.0)
     yoff = jnp.asarray(off)
     inv_cols = (jnp.asarray(1.0 / off[:mid]), _safe_inv(jnp.asarray(off[mid:])))
@@ -326,133 +455,34 @@ def make_renderer(cfg: SimConfig, *, row_chunk: int = DEFAULT_ROW_CHUNK,
     def render(prims: Primitives, cam: Camera, light_dir, light_tint, ambient, obj_type) -> Frame:
         _check(prims, cfg)
         p = prims.lo.shape[0]
-        q_n, k_n = min(frame_chunk, p), row_chunk
-        bits = _tag_bits(p)
         lo, hi, hface = _to_yawed(prims, cam)
         _, _, odd = _yaw_quadrant(cam.yaw)
-        xw = jnp.where(odd, 2, 0)                  # world axis of x'
-        zw = 2 - xw                                # world axis of z'
         fc = _visible_boxes(prims, cam) & _in_frustum(lo, hi, cam.horizon, tan_half)
         fcs = _cumsum(fc.astype(jnp.int32))
-        n_frame = fcs[-1]
         h = jnp.deg2rad(cam.horizon)
         dy = -yoff * jnp.cos(h) - jnp.sin(h)
         dz = jnp.cos(h) - yoff * jnp.sin(h)
-        idy, idz = _safe_inv(dy)[:, None], _safe_inv(dz)[:, None]
-        yface = (2 + (dy < 0))[:, None]
-        zface = (4 + (dz < 0))[:, None]
-
-        rows_q = (jnp.arange(s, dtype=jnp.int32) * q_n)[:, None]
-
-        def frame_pass(carry):
-            c, best, passes = carry
-            qb = _slot_owner(fcs, c * q_n + jnp.arange(q_n))                # [Q] box index
-            qv = qb < p
-            qb = jnp.minimum(qb, p - 1)
-            ql, qh, qf = lo[qb], hi[qb], hface[qb]
-            # per (row, box): y and z slabs
-            ty1, ty2 = ql[None, :, 1] * idy, qh[None, :, 1] * idy
-            tz1, tz2 = ql[None, :, 2] * idz, qh[None, :, 2] * idz
-            tyn, tzn = jnp.minimum(ty1, ty2), jnp.minimum(tz1, tz2)
-            tyf, tzf = jnp.maximum(ty1, ty2), jnp.maximum(tz1, tz2)
-            a, f = jnp.maximum(tyn, tzn), jnp.minimum(tyf, tzf)
-            ent_y = tyn >= tzn
-            hyz = jnp.where(ent_y, yface, zface) == qf[None, :]
-            ent_code = jnp.where(ent_y, 2, 2 * zw)                         # entry axis * 2
-            ext_code = jnp.where(tyf <= tzf, 3, 2 * zw + 1)                # exit axis * 2 + 1
-            a1 = jnp.maximum(a, NEAR)
-            row_ok = qv[None, :] & (a1 <= f)
-            tb = jnp.maximum(f, NEAR)
-            lx, hx = ql[None, :, 0], qh[None, :, 0]
-            # x'/t range the box covers over the row's t interval [a1, f]
-            xmin = jnp.where(lx < 0, lx / a1, lx / tb)
-            xmax = jnp.where(hx > 0, hx / a1, hx / tb)
-            margin = 1e-4 * (1.0 + jnp.abs(xmin) + jnp.abs(xmax))
-            tag8 = (qb << _CODE_BITS)[None, :]
-            halves = []
-            for side in (0, 1):
-                if side == 0 and mid == 0:
-                    halves.append(None)
-                    continue
-                x0, x1 = x_range[side]
-                cand = row_ok & (xmax >= x0 - margin) & (xmin <= x1 + margin)
-                hx_face = qf[None, :] == (1 if side == 0 else 0)      # hollow x face entered here
-                mode_b = hx_face & ~hyz
-                hollow = hyz | mode_b
-                n = jnp.where(cand, jnp.where(hollow, 3, 1), 0)
-                pn, pf = (qh[:, 0], ql[:, 0]) if side == 0 else (ql[:, 0], qh[:, 0])
-                halves.append(dict(n=n, cs=_cumsum(n), hollow=hollow, mode_b=mode_b,
-                                   pn=pn[None, :], pf=pf[None, :]))
-
-            def slot_params(hv, j):
-                """Per (row, slot) thin-box parameters of slots j (i32[K]) of one half."""
-                valid = j[None, :] < hv["cs"][:, -1:]
-                flat = jnp.minimum(_slot_owner(hv["cs"], j[None, :]), q_n - 1) + rows_q
-                g = lambda x: jnp.broadcast_to(x, (s, q_n)).reshape(-1)[flat]
-                sub = j[None, :] - g(hv["cs"] - hv["n"])
-                a_, f_ = g(a1), g(f)
-                hol, mb = g(hv["hollow"]), g(hv["mode_b"])
-                pn, pf = g(hv["pn"]), g(hv["pf"])
-                ec, xc, tg = g(ent_code), g(ext_code), g(tag8)
-                cxn = 2 * xw
-                # sub-slot 0: solid box / side face (mode A) / entry face (mode B)
-                s0 = ~hol | (sub == 0)
-                A = jnp.where(s0, a_, jnp.where(sub == 1, a_, f_))
-                F = jnp.where(s0 & mb, a_, f_)
-                PN = jnp.where(s0 | (sub == 2), pn, pf)
-                PF = jnp.where(s0 & hol & ~mb, pn, pf)
-                code_x = jnp.where(~hol, cxn, jnp.where(s0, jnp.where(mb, ec, cxn),
-                                                        jnp.where(sub == 1, cxn + 1, xc)))
-                code_yz = jnp.where(~hol, ec, code_x)
-                A = jnp.where(valid, A, jnp.inf)
-                F = jnp.where(valid, F, -jnp.inf)
-                return A, F, PN, PF, tg | code_x, tg | code_yz
-
-            def row_pass(ic, bests):
-                j = ic * k_n + jnp.arange(k_n)
-                out = []
-                for side in (0, 1):
-                    hv, b = halves[side], bests[side]
-                    if hv is None:
-                        out.append(b)
-                        continue
-                    A, F, PN, PF, TX, TYZ = slot_params(hv, j)
-                    inv = inv_cols[side][None, :]
-                    for k in range(k_n):
-                        txn, txf = PN[:, k:k + 1] * inv, PF[:, k:k + 1] * inv
-                        a_k = A[:, k:k + 1]
-                        tn, tf = jnp.maximum(a_k, txn), jnp.minimum(F[:, k:k + 1], txf)
-                        tag = jnp.where(txn >= a_k, TX[:, k:k + 1], TYZ[:, k:k + 1])
-                        b = jnp.minimum(b, jnp.where(tn <= tf, _pack(tn, tag, bits), jnp.inf))
-                    out.append(b)
-                return tuple(out)
-
-            need = functools.reduce(jnp.maximum, [jnp.max(hv["cs"][:, -1])
-                                                  for hv in halves if hv is not None])
-
-            def row_more(rc):
-                return rc[0] * k_n < need
-
-            def row_body(rc):
-                return rc[0] + 1, row_pass(rc[0], rc[1])
-
-            n_rows, bests = jax.lax.while_loop(row_more, row_body,
-                                               (jnp.int32(1), row_pass(jnp.int32(0), best)))
-            return c + 1, bests, passes + n_rows
-
+        v = _View(lo=lo, hi=hi, hface=hface, fcs=fcs, xw=jnp.where(odd, 2, 0),
+                  idy=_safe_inv(dy)[:, None], idz=_safe_inv(dz)[:, None],
+                  yface=(2 + (dy < 0))[:, None], zface=(4 + (dz < 0))[:, None],
+                  p=p, q_n=min(frame_chunk, p), k_n=row_chunk, bits=_tag_bits(p), s=s, mid=mid)
+        step = functools.partial(_frame_pass, v, inv_cols, x_range)
         best0 = (jnp.full((s, mid), jnp.inf, jnp.float32),
                  jnp.full((s, s - mid), jnp.inf, jnp.float32))
+        n_frame = fcs[-1]
         n_frames, best, n_rows = jax.lax.while_loop(
-            lambda fc_: fc_[0] * q_n < n_frame, frame_pass,
-            frame_pass((jnp.int32(0), best0, jnp.int32(0))))
+            lambda fc_: fc_[0] * v.q_n < n_frame, step, step((jnp.int32(0), best0, jnp.int32(0))))
         key = jnp.concatenate(best, axis=1)
         frame = _finish(prims, obj_type, key, cam, cfg, light_dir, light_tint, ambient)
         if with_stats:   # passes taken: each row pass tests row_chunk slots at every pixel
             return frame, dict(frame_passes=n_frames, row_passes=n_rows, frustum_boxes=n_frame)
         return frame
 
-    if not batch_as_map:
-        return render
+    return _one_frame_at_a_time(render) if batch_as_map else render
+
+
+def _one_frame_at_a_time(render):
+    """`render` whose vmap runs the batch's frames one after another (`lax.map`)."""
 
     @jax.custom_batching.custom_vmap
     def mapped(prims, cam, light_dir, light_tint, ambient, obj_type):
