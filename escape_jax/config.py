@@ -57,7 +57,7 @@ def parse_overrides(cls, pairs) -> dict:
             out[key] = _cast(text, hints[key])
         except ValueError:
             kind = getattr(hints[key], "__name__", str(hints[key]))
-            raise UserError(f"{cls.__name__}.{key} is a {kind}, got {text!r}") from None
+            raise UserError(f"{cls.__name__}.{key} must be {kind}, got {text!r}") from None
     return out
 
 

@@ -19,8 +19,8 @@ def test_values_take_their_fields_types():
 
 
 @pytest.mark.parametrize("pair, says", [
-    ("steps=0.5", "PerceptionTrainConfig.steps is a int, got '0.5'"),
-    ("dense_sampling=maybe", "PerceptionTrainConfig.dense_sampling is a bool, got 'maybe'"),
+    ("steps=0.5", "PerceptionTrainConfig.steps must be int, got '0.5'"),
+    ("dense_sampling=maybe", "PerceptionTrainConfig.dense_sampling must be bool, got 'maybe'"),
     ("nonsense=3", "unknown config key 'nonsense' for PerceptionTrainConfig"),
     ("oops", "expected KEY=VALUE, got 'oops'"),
 ])

@@ -22,11 +22,11 @@ def test_a_jsonl_gz_is_read_line_by_line(tmp_path):
 
 @pytest.mark.parametrize("content, says", [
     (b"hello\n", "not a gzip file"),
-    (gzip.compress((_traj() * 400).encode())[:-10], "cut short or damaged after line"),
-    (gzip.compress(b"\xff\xfe\n"), "not UTF-8 text at line 1"),
-    (gzip.compress((_traj() + "{oops\n").encode()), ":2: not a JSON trajectory"),
-    (gzip.compress(b"[1, 2]\n"), "a trajectory without scene.floor_plan (not an object)"),
-])
+    (gzip.compress((_traj() * 400).encode(), mtime=0)[:-10], "cut short or damaged after line"),
+    (gzip.compress(b"\xff\xfe\n", mtime=0), "not UTF-8 text at line 1"),
+    (gzip.compress((_traj() + "{oops\n").encode(), mtime=0), ":2: not a JSON trajectory"),
+    (gzip.compress(b"[1, 2]\n", mtime=0), "a trajectory without scene.floor_plan (not an object)"),
+], ids=["not-gzip", "truncated", "not-utf8", "bad-line", "not-an-object"])
 def test_a_bad_file_is_a_value_error_naming_it(tmp_path, content, says):
     f = tmp_path / "bad.jsonl.gz"
     f.write_bytes(content)
