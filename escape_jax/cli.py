@@ -101,6 +101,25 @@ def cmd_expert(a) -> int:
                        **({} if a.near_weight is None else {"near_weight": a.near_weight}))
 
 
+# -- the agent ----------------------------------------------------------------------------
+def cmd_evaluate(a) -> int:
+    from escape_jax.eval import evaluate as ev
+    from escape_jax.eval.episodes import parse_shard
+
+    if a.what == "merge":
+        if len(a.dirs) != 1:
+            raise UserError("usage: escape evaluate merge DIR")
+        return ev.merge(a.dirs[0], a.json)
+    if a.dirs:
+        raise UserError(f"unexpected arguments {a.dirs}; did you mean `escape evaluate merge DIR`?")
+    cfg = ev.EvalConfig(split=a.split, data=a.data, layouts=a.layouts, episodes=a.episodes,
+                        perception=a.perception, instructions=a.instructions,
+                        language=a.language, aep=not a.no_aep, seed=a.seed,
+                        perception_dir=a.perception_dir, monitor_dir=a.monitor_dir,
+                        parser_dir=a.parser_dir)
+    return ev.main(cfg, a.out, a.batch, parse_shard(a.shard), a.resume, a.video, a.json)
+
+
 # -- language -----------------------------------------------------------------------------
 def cmd_parse(a) -> int:
     from escape_jax.language import cli_parse
@@ -224,6 +243,32 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also record the expert on this many procedural episodes "
                          "(--limit 0: only those)")
     co.set_defaults(fn=cmd_alfred_collect)
+
+    ev = sub.add_parser("evaluate", help="the ESCAPE agent on ALFRED episodes: SR, GC, PLWSR, "
+                        "PLWGC, EF and the failure analysis ('merge DIR' combines shards)")
+    ev.add_argument("what", nargs="?", choices=("run", "merge"), default="run")
+    ev.add_argument("dirs", nargs="*", help=argparse.SUPPRESS)
+    ev.add_argument("--split", default="valid_seen", help="valid_seen, dev_unseen or train")
+    ev.add_argument("--data", default=None, help="a .jsonl.gz of trajectories instead")
+    ev.add_argument("--layouts", default=None, help="folder of floor-plan layouts")
+    ev.add_argument("--episodes", type=int, default=None,
+                    help="this many episodes spread evenly over the split (default: all)")
+    ev.add_argument("--batch", type=int, default=8, help="episodes in lockstep")
+    ev.add_argument("--perception", default="escape", choices=("escape", "gt-masks", "oracle"))
+    ev.add_argument("--instructions", default="steps", choices=("steps", "goal"))
+    ev.add_argument("--language", default="parser", choices=("parser", "oracle"))
+    ev.add_argument("--no-aep", action="store_true",
+                    help="no reactive local monitor preemption (the paper's w/o AEP)")
+    ev.add_argument("--seed", type=int, default=0, help="the exploration seed")
+    ev.add_argument("--out", default=None, help="output folder (default runs/evaluate/<config>)")
+    ev.add_argument("--resume", action="store_true", help="skip the episodes already in --out")
+    ev.add_argument("--shard", default="0/1", metavar="I/N", help="run the I-th of N parts")
+    ev.add_argument("--video", default=None, metavar="DIR", help="write an MP4 per episode")
+    ev.add_argument("--perception-dir", default=None, help="perception checkpoint folder")
+    ev.add_argument("--monitor-dir", default=None, help="monitor checkpoint folder")
+    ev.add_argument("--parser-dir", default=None, help="parser folder (default: shipped)")
+    ev.add_argument("--json", action="store_true", help="print JSON lines")
+    ev.set_defaults(fn=cmd_evaluate)
 
     ex = sub.add_parser("expert", help="the full-knowledge expert planner")
     _data_args(ex)

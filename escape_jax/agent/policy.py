@@ -66,7 +66,7 @@ class PolicyConfig:
     explore_turns: int = 3        # RotateRight at each exploration destination
     explore_budget: int = 8       # destinations before closed receptacles are searched
     give_up_after: int = 40       # destinations in all before the agent stops
-    look_offsets: tuple[int, ...] = (0, -15, 15, -30)  # around the type's horizon, in turn
+    look_offsets: tuple[int, ...] = (0, -15, 15, -30, -45, -60)  # around the type's horizon
     stands_per_target: int = 2    # failed stands before a target cell is given up
     skip_after: int = 2           # failures of an Open/Close/ToggleOff before it is skipped
     min_mask_px: int = 20         # smallest mask component worth acting on (at 300 x 300)
@@ -211,7 +211,7 @@ class Policy:
         parts = [labels == i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable") + 1
                  if stats[i, cv2.CC_STAT_AREA] >= least]
         if other is not None and how == "avoid":
-            parts = [p for p in parts if not _stands_on(p, other)]
+            parts = [p for p in parts if not _touches(p, other)]
         elif other is not None:          # prefer: the part in (or holding) the context class
             parts = [p for p in parts if _touches(p, other)] + parts
         return parts[0] if parts else None
@@ -273,7 +273,8 @@ class Policy:
         """(class, "prefer" | "avoid") that decides between several parts of a target mask:
         an object picked back out of where it was put (heat, cool, clean) is the part in that
         receptacle; a movable receptacle picked up with something in it, the part holding
-        that thing; pick_two's second object is not the first, standing on the parent."""
+        that thing; pick_two's second object, near where the first was put, is no part
+        touching the parent receptacle."""
         g = self.subgoal()
         if g is None or g[0] != "PickupObject":
             return -1, ""
@@ -528,10 +529,3 @@ def _touches(part: np.ndarray, other: np.ndarray) -> bool:
     ring = grown & ~part
     return bool(ring.any()) and other[ring].mean() > 0.1
 
-
-def _stands_on(part: np.ndarray, other: np.ndarray) -> bool:
-    """Whether most of the pixels just below a mask component belong to `other`."""
-    below = np.zeros_like(part)
-    below[4:] = part[:-4]
-    ring = below & ~part
-    return bool(ring.any()) and other[ring].mean() > 0.5

@@ -13,6 +13,7 @@ loses at most the episodes in flight), skips the episodes already there with `re
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 import zlib
@@ -255,12 +256,13 @@ def failure_category(line: dict) -> str | None:
         return None
     if not line["parse_correct"]:
         return "language error"
+    if line["ended_by"] == "stop":             # every subgoal done, the goal not met
+        return "interaction failure"
     if line["ended_by"] == "give_up" or not line["target_seen"]:
         return "object not found"
-    if line["ended_by"] in ("max_steps", "max_fails") and line["nav_failures"] >= max(
-            1, line["interaction_failures"]):
+    if line["nav_failures"] >= max(1, line["interaction_failures"]):
         return "navigation collision"
-    if line["interaction_failures"] or line["ended_by"] == "stop":
+    if line["interaction_failures"]:
         return "interaction failure"
     return "other"
 
@@ -273,7 +275,6 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
     `on_line` as each ends). `perception` is an `agent.perception.Perception`."""
     from escape_jax.agent.agent import Agent
     from escape_jax.agent.policy import PolicyConfig
-    from escape_jax.sim.env import Env
     from escape_jax.sim.tasks import task_from_pddl
 
     if not specs:
@@ -281,10 +282,15 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
     if batch < 1:
         raise UserError(f"--batch must be >= 1, got {batch}")
     sim_cfg = sim_cfg or perception.sim
-    env = Env(sim_cfg)
+    env = _env(sim_cfg)
     policy_cfg = policy_cfg or PolicyConfig(grid=perception.grid, cell=perception.cell)
     policy_cfg = dataclasses.replace(policy_cfg, aep=aep, horizon_min=sim_cfg.horizon_min,
                                      horizon_max=sim_cfg.horizon_max)
+    # episodes of one floor plan run one after the other: its scene is built once
+    first: dict[str, int] = {}
+    for k, s in enumerate(specs):
+        first.setdefault(s.floor_plan, k)
+    specs = sorted(specs, key=lambda s: first[s.floor_plan])
     plans = subgoal_plans(specs, language, instructions, parser_dir)
     if expert is not None:
         expert.ensure(specs, env, quiet=progress is None)
@@ -314,6 +320,7 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
     size = sim_cfg.resolution
     stop_id = _action_id("Stop")
     final = _final_conditions(sim_cfg)
+    fresh = False
     while any(lane is not None for lane in lanes):
         classes = np.full((b, 3), -1, np.int32)
         poses = np.zeros((b, 4), np.float32)
@@ -357,12 +364,13 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
                 progress(line)
             lanes[i] = None
             if queue:
-                st = begin(i)
-                states = _set(states, i, st)
-                frames = _set(frames, i, env.render(st))
+                states = _set(states, i, begin(i))
                 pstate = perception.reset(pstate, i)
-                ok[i] = True
+                ok[i], fresh = True, True
+        if fresh:                           # new episodes' first frames (one batched render)
+            frames, fresh = env.render_batch(states), False
     return lines
+
 
 
 def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructions, aep,
@@ -418,6 +426,14 @@ def _set(tree, i, one):
     return jax.tree.map(lambda a, v: a.at[i].set(v), tree, one)
 
 
+@functools.lru_cache(maxsize=4)
+def _env(cfg):
+    """One Env (its compiled step and renderer) per simulator config and process."""
+    from escape_jax.sim.env import Env
+    return Env(cfg)
+
+
+@functools.lru_cache(maxsize=4)
 def _final_conditions(cfg):
     from escape_jax.sim.tasks import goal_conditions, visible_objects
 

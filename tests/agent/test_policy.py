@@ -1,0 +1,139 @@
+"""The Adaptive Execution Policy on hand-made Views: scan, explore, approach, preempt, fall back."""
+
+import numpy as np
+import pytest
+
+from escape_jax import categories as cat
+from escape_jax.agent.perception import View
+from escape_jax.agent.policy import Policy, PolicyConfig
+from escape_jax.language.templates import Subgoal
+
+G, S = 24, 60
+APPLE, COUNTER, FLOOR = cat.CLASS_ID["Apple"], cat.CLASS_ID["CounterTop"], cat.FLOOR_CLASS
+
+
+def view(policy, floor=None, target_cells=(), manip=(), mask=None):
+    """A View holding what `policy` asked for: Apple cells in the target's map slot."""
+    asked = policy.wants()
+    nav = np.zeros((G, G), bool) if floor is None else floor
+    top = np.where(nav, FLOOR, 255).astype(np.uint8)
+    cmap = np.zeros((3, G, G), np.float32)
+    masks = np.zeros((3, S, S), bool)
+    for k, c in enumerate(asked):
+        if c == APPLE:
+            for cell in target_cells:
+                cmap[k][cell] = 1.0
+                top[cell] = APPLE
+            if mask is not None:
+                masks[k] = mask
+    m = np.zeros(cat.NUM_CLASSES, np.float32)
+    m[list(manip)] = 1.0
+    return View(navigable=nav & (top == FLOOR), obstacle=(top != 255) & (top != FLOOR),
+                top=top, class_map=cmap, masks=masks, manipulable=m)
+
+
+def room():
+    floor = np.zeros((G, G), bool)
+    floor[4:20, 4:20] = True
+    return floor
+
+
+def blob():
+    m = np.zeros((S, S), bool)
+    m[30:40, 25:35] = True
+    return m
+
+
+def policy(**kw):
+    goals = [Subgoal("PickupObject", "Apple"), Subgoal("PutObject", "CounterTop")]
+    return Policy(goals, PolicyConfig(grid=G, **kw), seed=0, task_type="pick_and_place_simple")
+
+
+def steps(p, n, **view_kw):
+    out = []
+    for _ in range(n):
+        p.observe(True)
+        out.append(p.decide(view(p, **view_kw)))
+    return out
+
+
+def test_the_episode_starts_with_a_scan_then_walks_looking_down():
+    p = policy()
+    acts = [a for a, _ in steps(p, 6, floor=room())]
+    assert acts[:4] == ["RotateRight_90"] * 4
+    assert acts[4] == "LookDown_15" and acts[5] in ("MoveAhead_25", "RotateLeft_90",
+                                                    "RotateRight_90")
+    assert p.mode == "explore" and p.route_kind == "explore"
+
+
+def test_exploration_goes_somewhere_new_and_each_destination_is_counted():
+    p = policy()
+    steps(p, 60, floor=room())
+    assert p.stats["destinations"] >= 2
+    assert p.nav.visited.sum() > 4                  # it walked
+    assert p.k == 0 and not p.done
+
+
+@pytest.mark.parametrize("aep", [True, False])
+def test_the_monitor_preempts_exploration_only_with_aep(aep):
+    p = policy(aep=aep)
+    steps(p, 8, floor=room())                        # past the scan, walking
+    p.observe(True)
+    action, mask = p.decide(view(p, floor=room(), manip=[APPLE], mask=blob()))
+    if aep:
+        assert action == "PickupObject" and mask.sum() == 100
+    else:
+        assert action != "PickupObject" and mask is None
+
+
+def test_a_mapped_target_is_approached_then_faced_and_acted_on():
+    p = policy(aep=False)
+    target = [(12, 18)]
+    acts = []
+    for _ in range(40):
+        p.observe(True)
+        a, m = p.decide(view(p, floor=room(), target_cells=target, mask=blob()))
+        acts.append(a)
+        if a == "PickupObject":
+            break
+    assert acts[-1] == "PickupObject"
+    c = p._cell()
+    assert np.hypot(c[0] - 12, c[1] - 18) <= 4      # within 1 m of the target cell
+    p.observe(True)
+    assert p.k == 1 and p.subgoal() == ("PutObject", "CounterTop")
+
+
+def test_a_failed_interaction_is_not_retried_from_the_same_cell():
+    p = policy()
+    steps(p, 8, floor=room())
+    p.observe(True)
+    assert p.decide(view(p, floor=room(), manip=[APPLE], mask=blob()))[0] == "PickupObject"
+    p.observe(False)
+    assert p.stats["interaction_failures"] == 1 and p.k == 0
+    a, _ = p.decide(view(p, floor=room(), manip=[APPLE], mask=blob()))
+    assert a != "PickupObject"                        # this cell is a bad stand now
+
+
+def test_an_open_that_keeps_failing_is_skipped():
+    goals = [Subgoal("OpenObject", "Fridge"), Subgoal("PutObject", "Fridge")]
+    p = Policy(goals, PolicyConfig(grid=G), task_type="pick_cool_then_place_in_recep")
+    fridge = cat.CLASS_ID["Fridge"]
+    for attempt in range(2):
+        steps(p, 6, floor=room())
+        p.observe(True)
+        asked = p.wants()
+        v = view(p, floor=room())
+        v.masks[asked.index(fridge)] = blob()
+        v.manipulable[fridge] = 1.0
+        p.bad_stands[:] = False                      # let it try again where it stands
+        assert p.decide(v)[0] == "OpenObject"
+        p.observe(False)
+    assert p.k == 1 and p.stats["skipped"] == 1
+
+
+def test_all_subgoals_done_means_stop():
+    p = policy()
+    p.k = 2
+    p.observe(True)
+    assert p.decide(view(p, floor=room())) == ("Stop", None)
+    assert p.done and p.ended_by == "stop"

@@ -1,0 +1,117 @@
+"""`escape evaluate`: episode lines, resume after a crash, shards and merge, metrics, errors."""
+
+import gzip
+import json
+import shutil
+
+import pytest
+
+from escape_jax.cli import main as cli
+from escape_jax.eval import episodes as E
+from escape_jax.eval import evaluate as ev
+
+TRAJECTORIES = (72, 84)        # two short valid_seen tasks (7 and 12 steps for the oracle)
+FIELDS = {"id", "split", "task_id", "ann_index", "floor_plan", "task_type", "instructions",
+          "language", "perception", "oracle", "gt_masks", "aep", "seed", "success",
+          "goal_satisfied", "goal_total", "steps", "path_length_m", "expert_length",
+          "expert_length_ours", "expert_success_ours", "parse_correct", "parse", "parse_error",
+          "subgoals_done", "subgoals_total", "ended_by", "target_seen", "nav_failures",
+          "interaction_failures", "searches", "failures", "seconds", "actions", "failure"}
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    """(folder, config, lines) of a 4-episode oracle run on two short valid_seen tasks."""
+    from escape_jax.alfred.data import load_trajectories
+
+    root = tmp_path_factory.mktemp("evaluate")
+    trajs = load_trajectories("valid_seen")
+    data = root / "two.jsonl.gz"
+    with gzip.open(data, "wt") as f:
+        for i in TRAJECTORIES:
+            f.write(json.dumps(trajs[i]) + "\n")
+    cfg = ev.EvalConfig(data=str(data), episodes=4, perception="oracle", language="oracle")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(root)                      # the expert-length cache goes under runs/cache
+        assert ev.main(cfg, root / "full", batch=2, quiet=True) == 0
+    return root, cfg, ev.read_lines(root / "full" / "episodes.jsonl")
+
+
+def _same(a, b):
+    key = lambda l: (l["id"], l["actions"], l["success"], l["steps"])  # noqa: E731
+    assert sorted(map(key, a)) == sorted(map(key, b))
+
+
+def test_every_episode_has_a_line_with_every_field(full):
+    root, _, lines = full
+    assert len(lines) == 4
+    for line in lines:
+        assert set(line) == FIELDS
+        assert line["oracle"] and line["split"] == "two.jsonl.gz" and line["expert_length"] > 0
+        assert line["expert_length_ours"] > 0 and len(line["actions"]) == line["steps"] + (
+            line["actions"].endswith("X"))
+    summary = json.loads((root / "full" / "summary.json").read_text())
+    assert summary["episodes"] == 4 and set(summary["failures"]) == set(E.FAILURES)
+    assert 0 <= summary["metrics"]["all"]["plwsr"] <= summary["metrics"]["all"]["sr"] + 1e-9
+
+
+def test_a_crashed_run_resumes_to_the_same_lines(full, monkeypatch):
+    root, cfg, lines = full
+    out = root / "resumed"
+    out.mkdir()
+    shutil.copy(root / "full" / "config.json", out / "config.json")
+    text = (root / "full" / "episodes.jsonl").read_text().splitlines()
+    (out / "episodes.jsonl").write_text(text[0] + "\n" + text[1][: len(text[1]) // 2])
+    monkeypatch.chdir(root)
+    assert ev.main(cfg, out, batch=2, resume=True, quiet=True) == 0
+    _same(ev.read_lines(out / "episodes.jsonl"), lines)
+
+
+def test_shards_merge_to_the_whole_run(full, monkeypatch):
+    root, cfg, lines = full
+    monkeypatch.chdir(root)
+    out = root / "sharded"
+    for i in range(2):
+        assert ev.main(cfg, out, batch=2, shard=(i, 2), quiet=True) == 0
+    assert ev.merge(out) == 0
+    _same(ev.read_lines(out / "episodes.jsonl"), lines)
+
+
+def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkeypatch):
+    root, cfg, _ = full
+    monkeypatch.chdir(root)
+    run = ["evaluate", "--perception", "oracle", "--language", "oracle", "--episodes", "4"]
+    on_data = run + ["--data", cfg.data]
+    cases = [(run + ["--split", "valid_unseen"], "unknown split"),
+             (on_data + ["--shard", "2/2"], "shard 2/2"),
+             (on_data + ["--shard", "x"], "--shard must be i/n"),
+             (on_data + ["--perception-dir", str(tmp_path / "none")], "no such folder"),
+             (on_data + ["--out", str(root / "full"), "--seed", "1"], "another configuration"),
+             (on_data + ["--out", str(root / "full")], "--resume")]
+    for args, msg in cases:
+        assert cli(args) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert msg in err and len(err.splitlines()) == 1, err
+    assert len(ev.read_lines(root / "full" / "episodes.jsonl")) == 4     # left intact
+    assert cli(["evaluate", "merge", str(tmp_path)]) == 2
+    assert "no config.json" in capsys.readouterr().err
+
+
+def test_failure_categories_follow_the_paper():
+    base = {"success": False, "parse_correct": True, "ended_by": "max_fails",
+            "target_seen": True, "nav_failures": 6, "interaction_failures": 4}
+    assert E.failure_category({**base, "success": True}) is None
+    assert E.failure_category({**base, "parse_correct": False}) == "language error"
+    assert E.failure_category({**base, "target_seen": False}) == "object not found"
+    assert E.failure_category({**base, "ended_by": "give_up"}) == "object not found"
+    assert E.failure_category(base) == "navigation collision"
+    assert E.failure_category({**base, "nav_failures": 2}) == "interaction failure"
+    assert E.failure_category({**base, "ended_by": "stop"}) == "interaction failure"
+
+
+def test_selection_is_even_and_shards_partition_it():
+    specs = list(range(10))
+    assert E.select(specs, 5) == [0, 2, 4, 6, 8]
+    parts = [E.select(specs, 5, (i, 2)) for i in range(2)]
+    assert sorted(parts[0] + parts[1]) == E.select(specs, 5)
+    assert E.episode_seed(0, "a") == E.episode_seed(0, "a") != E.episode_seed(1, "a")
