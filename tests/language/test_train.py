@@ -114,8 +114,8 @@ def test_the_recipe_describes_the_shipped_parsers_and_shares_one_pretraining():
         saved = meta["info"].get("train_config")
         if saved is None:    # the first parser predates the recorded config
             continue
-        want = {k: list(v) if isinstance(v, tuple) else v
-                for k, v in dataclasses.asdict(cfg).items()}
+        want = {k: list(v) if isinstance(v, tuple) else v      # as a seed-0 run resolves it
+                for k, v in dataclasses.asdict(_for_run(cfg, 0)).items()}
         assert {k: v for k, v in saved.items() if k in want} == {k: want[k] for k in saved}
     keys = {sub: _pretraining_key(_for_run(s[-1][0], 5), s[-1][1]) for sub, s in recipe.items()
             if s[-1][0].pretrain_epochs}
@@ -195,3 +195,24 @@ def test_runs_of_different_lengths_share_the_compiled_steps():
     two = train(dataclasses.replace(cfg, epochs=2, stop_after=1), MODEL, log=None)
     assert step._cache_size() == compiled > 0
     assert not all(np.array_equal(a, b) for a, b in zip(leaves(one), leaves(two)))
+
+
+def test_the_shipped_parser_is_what_todays_recipe_trains(tmp_path):
+    """The shipped bundle's record (escape train parser --check) matches the recipe's config
+    and the vendored train data; a changed record is caught by name."""
+    import json
+    import shutil
+
+    from escape_jax.language.bundle import PARSER_DIR
+    from escape_jax.language.train import RECORD_FILE, check_record
+
+    assert check_record(PARSER_DIR) == []
+    rec = json.loads((PARSER_DIR / RECORD_FILE).read_text())
+    assert rec["code_revision"] and rec["seconds"] > 0 and "CPUs" in rec["trained_on"]
+    shutil.copy(PARSER_DIR / RECORD_FILE, tmp_path / RECORD_FILE)
+    rec["entries"]["member_1"][0]["train"]["learning_rate"] = 1e-3
+    rec["data_sha256"] = "0" * 64
+    (tmp_path / RECORD_FILE).write_text(json.dumps(rec))
+    assert check_record(tmp_path) == ["training data differs (data_sha256)",
+                                      "member_1: stage configs differ"]
+    assert "no recipe record" in check_record(tmp_path / "none")[0]
