@@ -109,6 +109,12 @@ def project(points: jax.Array, proj: jax.Array, size: int):
     return uv, valid
 
 
+def point_depth(points: jax.Array, proj: jax.Array) -> jax.Array:
+    """f32[...]: depth along the optical axis (metres; negative behind the camera) of world
+    points f32[..., 3] under P = K [R|t] (K's last row is (0, 0, 1))."""
+    return jnp.einsum("j,...j->...", proj[2, :3], points, precision=HI) + proj[2, 3]
+
+
 def grid_centres(grid: int, cell: float, origin) -> jax.Array:
     """f32[G, G, 2] world (x, z) of every cell centre, indexed [ix, iz]."""
     offs = (jnp.arange(grid, dtype=jnp.float32) - grid // 2) * cell

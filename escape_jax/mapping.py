@@ -24,8 +24,8 @@ import jax.numpy as jnp
 from flax import struct
 
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.esm import (EpisodicSpatialMemory, camera_distance, cell_projection,
-                                  normalise_frame)
+from escape_jax.model.esm import (EpisodicSpatialMemory, camera_distance, cell_geometry,
+                                  cell_projection, normalise_frame)
 from escape_jax.model.heads import upsample
 
 Params = Any
@@ -52,6 +52,7 @@ class MappingOutputs:
     map_logits: jax.Array        # f32[G, G, 87]
     feat2d: jax.Array            # f32[h, w, mask_dim] 2D object features (stride 8)
     visible: jax.Array           # bool[G, G]
+    depth_logits: jax.Array | None = None   # f32[h, w, bins] with a depth head (training)
 
 
 def observation(rgb, x, z, yaw, horizon) -> Observation:
@@ -63,7 +64,9 @@ def observation(rgb, x, z, yaw, horizon) -> Observation:
 def _dummy_inputs(cfg: MappingConfig):
     s, n = cfg.image_size, cfg.num_cells
     uv, valid = cell_projection(cfg, jnp.zeros(4), jnp.zeros(2))
-    return jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n)
+    geo, anchor_depth = cell_geometry(cfg, jnp.zeros(4), jnp.zeros(2))
+    return (jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n), geo,
+            anchor_depth)
 
 
 def init_params(seed: int, cfg: MappingConfig) -> Params:
@@ -117,14 +120,17 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
     pose = obs.pose.astype(jnp.float32)
     uv, valid = cell_projection(cfg, pose, memory.origin)
     dist = camera_distance(cfg, pose, memory.origin)
+    geo = anchor_depth = None
+    if cfg.ome_geometry or cfg.depth_weighting:
+        geo, anchor_depth = cell_geometry(cfg, pose, memory.origin)
     prev = memory.features.reshape(g * g, cfg.embed_dim)
     rngs = None if rng is None else {"dropout": rng}
-    mem, logits, feat2d, hit = EpisodicSpatialMemory(cfg).apply(
-        params, x, uv, valid, prev, dist, rng is None, rngs=rngs,
+    mem, logits, feat2d, hit, depth = EpisodicSpatialMemory(cfg).apply(
+        params, x, uv, valid, prev, dist, rng is None, geo, anchor_depth, rngs=rngs,
         method=EpisodicSpatialMemory.step)
     new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1)
     out = MappingOutputs(map_logits=logits.reshape(g, g, -1), feat2d=feat2d,
-                         visible=hit.reshape(g, g))
+                         visible=hit.reshape(g, g), depth_logits=depth)
     return new, out
 
 

@@ -70,6 +70,22 @@ class Record:
         m[..., cat.FLOOR_CLASS] &= ~others.any(-1)
         return m
 
+    def head(self, frames: int) -> "Record":
+        """The record of its first `frames` frames (`frames - 1` actions): a fixed window
+        saved as a dataset of its own (experiments/memory_learnability.py)."""
+        if not 1 <= frames <= self.length + 1:
+            raise UserError(f"a record of {self.length + 1} frames has no first {frames}")
+        t = frames - 1
+        cut = lambda x: x[:t]                       # noqa: E731  (per action)
+        keep = lambda x: x[:frames]                 # noqa: E731  (per frame)
+        return Record(meta=dict(self.meta), scene=self.scene,
+                      dynamic={k: keep(v) for k, v in self.dynamic.items()},
+                      action=cut(self.action), target=cut(self.target),
+                      success=cut(self.success), subgoal=keep(self.subgoal),
+                      monitor=keep(self.monitor),
+                      map_new=self.map_new[: self.map_offsets[frames]],
+                      map_offsets=self.map_offsets[: frames + 1])
+
 
 @functools.lru_cache(maxsize=8)
 def _frame_labellers(cfg: SimConfig, cell: float):
@@ -218,7 +234,8 @@ class TrajectoryDataset:
         return idx
 
     @staticmethod
-    def window_arrays(items, length, grid, render, labeller=None, maps: bool = True) -> dict:
+    def window_arrays(items, length, grid, render, labeller=None, maps: bool = True,
+                      shifts=None) -> dict:
         """Arrays of windows [(record, first frame), ...], frames rendered by `render`.
 
         The map label is the trajectory's cumulative one (everything seen since its first
@@ -226,10 +243,16 @@ class TrajectoryDataset:
         window itself has seen since its own first frame, which is all a memory that starts
         empty at the window's start can know. A window reaching past its trajectory's last
         frame repeats that frame, so callers can keep one fixed (compiled) length.
+        `shifts` f32[B, 2] (metres; needs `labeller`) moves each window's grid origin off its
+        start: poses are relative to the moved origin and the label is lifted into the moved
+        grid, so only the frames and poses say where things lie relative to the cells.
         """
+        if shifts is not None and (labeller is None or not maps):
+            raise ValueError("shifted windows need a labeller (their labels are re-lifted)")
+        shifts = np.zeros((len(items), 2), np.float32) if shifts is None else np.asarray(shifts)
         states, poses, labels, mons, subs = [], [], [], [], []
-        for rec, t0 in items:
-            start = rec.dynamic["agent_xz"][0]
+        for (rec, t0), shift in zip(items, shifts):
+            start = rec.dynamic["agent_xz"][0] + shift
             frames = np.minimum(np.arange(t0, t0 + length), rec.length)
             for t in frames:
                 states.append(rec.state(t))
@@ -248,7 +271,7 @@ class TrajectoryDataset:
                "pose": shape(np.asarray(poses, np.float32)),
                "monitor": np.stack(mons), "subgoal": np.stack(subs)}
         if maps and labeller is not None:
-            origin = np.stack([rec.dynamic["agent_xz"][0] for rec, _ in items])
+            origin = np.stack([rec.dynamic["agent_xz"][0] for rec, _ in items]) + shifts
             per_window = lambda x: x.reshape((b, length) + x.shape[1:])  # noqa: E731
             out["map_label"] = np.asarray(labeller(jax.tree.map(per_window, stacked),
                                                    jax.tree.map(per_window, fr), jnp.asarray(origin)))

@@ -98,3 +98,36 @@ def test_window_labels_count_from_the_window_start(tmp_path, recorded):
     assert (objects(later) <= objects(cumulative)).all()
     assert objects(later).sum() < objects(cumulative).sum()
     assert objects(later[0]).sum() > 0
+
+
+def test_head_keeps_the_first_frames_and_their_labels(tmp_path, recorded):
+    _, rec, _ = recorded
+    head = rec.head(3)
+    assert head.length == 2 and head.dynamic["agent_xz"].shape[0] == 3
+    for t in range(3):
+        np.testing.assert_array_equal(head.map_label(t, 24), rec.map_label(t, 24))
+    write_records(tmp_path, [head])
+    assert TrajectoryDataset(tmp_path)[0].length == 2
+    with pytest.raises(ValueError, match="no first 9"):
+        rec.head(9)
+
+
+def test_shifted_windows_move_poses_and_relift_the_label(tmp_path, recorded):
+    """Moving the origin one cell along +x: poses lose a cell of x and the label's cell
+    [ix, iz] is the unshifted one's [ix + 1, iz] (up to lifts that fall on a cell border)."""
+    from escape_jax.records import batched_renderer, window_labeller
+
+    _, rec, _ = recorded
+    write_records(tmp_path, [rec])
+    ds = TrajectoryDataset(tmp_path)
+    render, labeller = batched_renderer(CFG), window_labeller(CFG, 24)
+    base = ds.window_arrays([(ds[0], 0)], 4, 24, render, labeller)
+    moved = ds.window_arrays([(ds[0], 0)], 4, 24, render, labeller,
+                             shifts=np.array([[0.25, 0.0]], np.float32))
+    np.testing.assert_allclose(moved["pose"][..., 0], base["pose"][..., 0] - 0.25, atol=1e-6)
+    np.testing.assert_array_equal(moved["pose"][..., 1:], base["pose"][..., 1:])
+    np.testing.assert_array_equal(moved["rgb"], base["rgb"])
+    a, b = moved["map_label"][0, :, :-1], base["map_label"][0, :, 1:]
+    assert b.sum() > 0 and (a != b).mean() < 1e-3
+    with pytest.raises(ValueError, match="labeller"):
+        ds.window_arrays([(ds[0], 0)], 4, 24, render, shifts=np.zeros((1, 2)))

@@ -60,6 +60,19 @@ class MappingConfig:
     pooling: str = "hard"          # object queries from memory cells: "hard" (the paper: cells
                                    # predicted > 0.5) or "soft" (softmax over cells), grounding.py
     class_embed: bool = False      # add a learned per-class vector to each object query
+    # no cell-identity shortcut, camera geometry, depth (issue 22; off in the paper and in
+    # the shipped model, whose parameters they would change)
+    shared_query: bool = False     # one learned query for every cell instead of G*G: a cell's
+                                   # index can no longer hold a memorised layout
+    ome_geometry: bool = False     # OME's queries are told where their cell lies relative to
+                                   # the camera (distance, bearing, anchors' image coordinates,
+                                   # in-view flags and depths), and so is the memory
+    depth_bins: int = 0            # > 0: a per-pixel depth-distribution head on the stride-8
+                                   # features, trained on the simulator's depth (training only)
+    depth_max: float = 6.0         # metres the depth bins span (farther falls in the last)
+    depth_weighting: bool = False  # OME weights each anchor's samples by the predicted chance
+                                   # that the pixel's content lies at the anchor's depth
+                                   # (Lift-Splat style; needs depth_bins)
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -85,6 +98,9 @@ class MappingConfig:
                              f"{self.ome_ring}, {self.ome_anchor_prior}")
         if not 0.0 < self.ome_capacity <= 1.0:
             raise UserError(f"ome_capacity must be in (0, 1], got {self.ome_capacity}")
+        if self.depth_bins < 0 or (self.depth_weighting and not self.depth_bins):
+            raise UserError(f"depth_weighting needs depth_bins > 0 (got depth_bins="
+                             f"{self.depth_bins})")
         for name in ("grid_size", "n_ref", "num_layers", "ome_points", "mru_points", "width"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -35,13 +35,14 @@ class EncoderLayer(nn.Module):
     cfg: MappingConfig
 
     @nn.compact
-    def __call__(self, q, prev, pos, levels, ref_uv, hit, sel=None, deterministic: bool = True):
+    def __call__(self, q, prev, pos, levels, ref_uv, hit, sel=None, deterministic: bool = True,
+                 geo=None, anchor_w=None):
         cfg = self.cfg
         if cfg.use_mru:
             q = nn.LayerNorm(LN_EPS, name="norm1")(q + MRU(cfg, name="mru")(q, prev, pos, deterministic))
         if cfg.use_ome:
             q = nn.LayerNorm(LN_EPS, name="norm2")(
-                q + OME(cfg, name="ome")(q, levels, ref_uv, hit, sel, deterministic))
+                q + OME(cfg, name="ome")(q, levels, ref_uv, hit, sel, deterministic, geo, anchor_w))
         return nn.LayerNorm(LN_EPS, name="norm3")(q + FFN(cfg, name="ffn")(q, deterministic))
 
 
@@ -65,10 +66,12 @@ class Encoder(nn.Module):
     cfg: MappingConfig
 
     @nn.compact
-    def __call__(self, q, prev, levels, ref_uv, hit, sel=None,
-                 deterministic: bool = True) -> jax.Array:
+    def __call__(self, q, prev, levels, ref_uv, hit, sel=None, deterministic: bool = True,
+                 geo=None, anchor_w=None) -> jax.Array:
+        """geo f32[N, F] camera-relative cell geometry (`ome_geometry`), anchor_w f32[N, D]
+        depth weights of the anchors (`depth_weighting`); both reach OME only."""
         pos = PositionEmbedding(self.cfg, name="pos")()
         for i in range(self.cfg.num_layers):
             q = EncoderLayer(self.cfg, name=f"layer{i}")(q, prev, pos, levels, ref_uv, hit, sel,
-                                                         deterministic)
+                                                         deterministic, geo, anchor_w)
         return q

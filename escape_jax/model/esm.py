@@ -15,9 +15,10 @@ import jax.numpy as jnp
 from escape_jax import geometry
 from escape_jax.model.backbone import Backbone, image_mean_std
 from escape_jax.model.config import MappingConfig
+from escape_jax.model.depth import anchor_weights
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
-from escape_jax.model.heads import MapHead, PixelHead
+from escape_jax.model.heads import DepthHead, MapHead, PixelHead
 from escape_jax.model.ome import select_cells
 
 
@@ -33,6 +34,35 @@ def cell_projection(cfg: MappingConfig, pose, origin):
     pts = geometry.pillar_points(cfg.grid_size, cfg.cell, origin, heights)
     uv, valid = geometry.project(pts.reshape(-1, cfg.n_ref, 3), proj, cfg.image_size)
     return uv, valid
+
+
+GEO_FEATURES = 4      # + 4 per anchor: see `cell_geometry`
+
+
+def cell_geometry(cfg: MappingConfig, pose, origin):
+    """Where every cell lies relative to the camera at `pose` (BEVFormer's ego-fixed queries
+    know it from their index; an allocentric memory's must be told).
+
+    Returns (f32[N, 4 + 4 D] features: forward and sideways offset and distance of the cell
+    centre (metres / 2), log(1 + distance); per anchor its image (u, v) - 0.5 clipped to
+    [-1.5, 1.5], in-view flag and depth / 2 clipped to [-2, 4]; and the anchors' depths
+    f32[N, D] in metres).
+    """
+    proj = geometry.projection_matrix(pose[0], pose[1], pose[2], pose[3], cfg.image_size,
+                                      cfg.fov_deg, cfg.camera_height)
+    heights = geometry.pillar_heights(cfg.n_ref, cfg.pillar_lo, cfg.pillar_hi)
+    pts = geometry.pillar_points(cfg.grid_size, cfg.cell, origin, heights).reshape(-1, cfg.n_ref, 3)
+    uv, valid = geometry.project(pts, proj, cfg.image_size)
+    depth = geometry.point_depth(pts, proj)
+    rel = geometry.grid_centres(cfg.grid_size, cfg.cell, origin).reshape(-1, 2) - pose[:2]
+    yaw = jnp.deg2rad(pose[2])
+    fwd = rel[:, 0] * jnp.sin(yaw) + rel[:, 1] * jnp.cos(yaw)
+    side = rel[:, 0] * jnp.cos(yaw) - rel[:, 1] * jnp.sin(yaw)
+    dist = jnp.linalg.norm(rel, axis=-1)
+    cell = jnp.stack([fwd / 2, side / 2, dist / 2, jnp.log1p(dist)], -1)
+    anchors = jnp.concatenate([jnp.clip(uv - 0.5, -1.5, 1.5), valid[..., None].astype(jnp.float32),
+                               jnp.clip(depth / 2, -2.0, 4.0)[..., None]], -1)
+    return jnp.concatenate([cell, anchors.reshape(anchors.shape[0], -1)], -1), depth
 
 
 def camera_distance(cfg: MappingConfig, pose, origin):
@@ -57,44 +87,60 @@ class EpisodicSpatialMemory(nn.Module):
 
     def setup(self):
         cfg = self.cfg
-        self.queries = self.param("queries", nn.initializers.normal(1.0),
-                                  (cfg.num_cells, cfg.embed_dim))
+        rows = 1 if cfg.shared_query else cfg.num_cells
+        self.queries = self.param("queries", nn.initializers.normal(1.0), (rows, cfg.embed_dim))
         self.backbone = Backbone(cfg.backbone, cfg.width, cfg.embed_dim)
         self.encoder = Encoder(cfg)
         self.map_head = MapHead(cfg)
         self.pixel_head = PixelHead(cfg)
+        if cfg.depth_bins:
+            self.depth_head = DepthHead(cfg)
         self.grounder = Grounding(cfg)
 
     def initial_memory(self):
-        """f32[N, C]: M_{-1}, the learned memory queries (what MRU reads before any frame)."""
-        return self.queries
+        """f32[N, C]: M_{-1}, the learned memory queries (what MRU reads before any frame);
+        with `shared_query` one vector for every cell."""
+        return jnp.broadcast_to(self.queries, (self.cfg.num_cells, self.cfg.embed_dim))
 
-    def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True):
+    def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True, geo=None,
+             anchor_depth=None):
         """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C];
-        dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1).
+        dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo f32[N, F]
+        and anchor_depth f32[N, D] from `cell_geometry` (needed with `ome_geometry` /
+        `depth_weighting`).
 
-        Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N]).
+        Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N],
+        depth logits f32[h, w, bins] or None without a depth head).
         """
+        cfg = self.cfg
         # conv stacks get a batch axis of 1: flax GroupNorm treats axis 0 as the batch
         _, levels = self.backbone(x[None])
         feat2d = self.pixel_head(levels)[0]
+        depth = self.depth_head(levels)[0] if cfg.depth_bins else None
         levels = [f[0] for f in levels]
         hit = jnp.any(valid, -1)
         sel = None
-        if self.cfg.ome_slots < self.cfg.num_cells:
-            sel = select_cells(hit, dist, self.cfg.ome_slots)
-        mem = self.encoder(self.queries, prev, levels, uv, hit, sel, deterministic)
-        return mem, self.map_head(mem), feat2d, hit
+        if cfg.ome_slots < cfg.num_cells:
+            sel = select_cells(hit, dist, cfg.ome_slots)
+        anchor_w = anchor_weights(depth, uv, anchor_depth, cfg) if cfg.depth_weighting else None
+        mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
+                           geo if cfg.ome_geometry else None, anchor_w)
+        return mem, self.map_head(mem), feat2d, hit, depth
 
     def pixels(self, x):
         """f32[h, w, D]: the 2D object features of a normalised frame alone (no memory), for
         the image pretraining objective (`PerceptionTrainConfig.objective="image"`)."""
+        return self.pixels_and_depth(x)[0]
+
+    def pixels_and_depth(self, x):
+        """(`pixels`, depth logits f32[h, w, bins] or None without a depth head)."""
         _, levels = self.backbone(x[None])
-        return self.pixel_head(levels)[0]
+        depth = self.depth_head(levels)[0] if self.cfg.depth_bins else None
+        return self.pixel_head(levels)[0], depth
 
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)
 
-    def init_all(self, x, uv, valid, prev, dist):
-        mem, logits, feat2d, _ = self.step(x, uv, valid, prev, dist)
+    def init_all(self, x, uv, valid, prev, dist, geo, anchor_depth):
+        mem, logits, feat2d, _, _ = self.step(x, uv, valid, prev, dist, True, geo, anchor_depth)
         return self.ground(mem, logits, feat2d, jnp.arange(self.cfg.num_classes))

@@ -6,7 +6,8 @@ training does not spend its first steps pushing every logit down. The pixel
 head maps backbone features to the 2D object features that grounding queries compare with:
 a small FPN-style top-down sum of the three projected levels at stride 8, then conv-GN-ReLU-
 conv; mask logits are formed at stride 8 and upsampled (dot product and bilinear upsampling
-commute, so this equals upsampling the features first at a fraction of the cost).
+commute, so this equals upsampling the features first at a fraction of the cost). The depth
+head (`depth_bins > 0`) has the same form and predicts a distribution over depth bins.
 """
 
 from __future__ import annotations
@@ -37,16 +38,34 @@ def upsample(x, shape):
     return jax.image.resize(x, tuple(shape) + x.shape[2:], "bilinear", antialias=False)
 
 
-class PixelHead(nn.Module):
-    cfg: MappingConfig
+def top_down(levels):
+    """FPN-style sum of levels [f32[B, H_l, W_l, C]] (strides 8, 16, 32) at stride 8."""
+    top = levels[-1]
+    for f in reversed(levels[:-1]):
+        top = f + jax.vmap(upsample, in_axes=(0, None))(top, f.shape[1:3])
+    return top
+
+
+class ConvHead(nn.Module):
+    """conv3x3-GN-ReLU-conv1x1 to `out` channels on the top-down sum of the levels."""
+
+    hidden: int
+    out: int
 
     @nn.compact
     def __call__(self, levels):
-        """levels [f32[B, H_l, W_l, C]] (strides 8, 16, 32) -> f32[B, H_0, W_0, mask_dim]."""
-        d = self.cfg.mask_dim
-        top = levels[-1]
-        for f in reversed(levels[:-1]):
-            top = f + jax.vmap(upsample, in_axes=(0, None))(top, f.shape[1:3])
-        y = nn.Conv(d, (3, 3), padding=((1, 1), (1, 1)), use_bias=False, name="conv1")(top)
-        y = nn.relu(norm(d, "norm1")(y))
-        return nn.Conv(d, (1, 1), name="conv2")(y)
+        """levels [f32[B, H_l, W_l, C]] (strides 8, 16, 32) -> f32[B, H_0, W_0, out]."""
+        y = nn.Conv(self.hidden, (3, 3), padding=((1, 1), (1, 1)), use_bias=False,
+                    name="conv1")(top_down(levels))
+        y = nn.relu(norm(self.hidden, "norm1")(y))
+        return nn.Conv(self.out, (1, 1), name="conv2")(y)
+
+
+def PixelHead(cfg: MappingConfig, name: str | None = None) -> ConvHead:
+    """The 2D object features (mask_dim channels at stride 8) that grounding queries score."""
+    return ConvHead(cfg.mask_dim, cfg.mask_dim, name=name)
+
+
+def DepthHead(cfg: MappingConfig, name: str | None = None) -> ConvHead:
+    """Logits of the depth distribution (cfg.depth_bins) of each stride-8 feature pixel."""
+    return ConvHead(cfg.embed_dim, cfg.depth_bins, name=name)

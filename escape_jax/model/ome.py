@@ -12,6 +12,9 @@ back; every other cell gets the bias, exactly as if it were out of view. This is
 visible-query rebatching with a static capacity instead of a data-dependent length.
 `ome_ring` and `ome_anchor_prior` (off by default) rescale the sampling offsets and bias each
 head towards one anchor height; they change no parameter, so a trained model can take them.
+`ome_geometry` tells each query where its cell lies relative to the camera (an allocentric
+cell's index says nothing about it), `depth_weighting` scales each anchor's points by the
+predicted chance that the pixel's content lies at the anchor's depth (issue 22).
 """
 
 from __future__ import annotations
@@ -48,14 +51,23 @@ class OME(nn.Module):
     cfg: MappingConfig
 
     @nn.compact
-    def __call__(self, query, levels, ref_uv, hit, sel=None, deterministic: bool = True):
+    def __call__(self, query, levels, ref_uv, hit, sel=None, deterministic: bool = True,
+                 geo=None, anchor_w=None):
         """query f32[N, C]; levels [f32[H_l, W_l, C]] x L; ref_uv f32[N, D, 2] normalised (u, v);
-        hit bool[N]; sel i32[K] cells to attend for (None = all) -> f32[N, C] (the attended
-        value, before the residual)."""
+        hit bool[N]; sel i32[K] cells to attend for (None = all); geo f32[N, F] the cells'
+        camera-relative geometry, embedded and added to the query that places the samples and
+        to the output (None: off); anchor_w f32[N, D] multiplies the attention of each anchor's
+        points (None: off) -> f32[N, C] (the attended value, before the residual)."""
         cfg = self.cfg
         n_all, c = query.shape
         if sel is not None:
             query, ref_uv, hit = query[sel], ref_uv[sel], hit[sel]
+            geo = None if geo is None else geo[sel]
+            anchor_w = None if anchor_w is None else anchor_w[sel]
+        geo_embed = None
+        if geo is not None:
+            geo_embed = nn.Dense(c, name="geo_fc2")(nn.relu(nn.Dense(c, name="geo_fc1")(geo)))
+            query = query + geo_embed
         n = query.shape[0]
         m, nl, d, pz = cfg.num_heads, len(levels), cfg.n_ref, cfg.ome_points
         p = pz * d
@@ -73,8 +85,12 @@ class OME(nn.Module):
         attn = nn.Dense(m * nl * p, kernel_init=nn.initializers.zeros, name="attention_weights")(query)
         attn = attn.reshape(n, m, nl, pz, d) + anchor_prior(m, d, cfg.ome_anchor_prior)[None, :, None, None]
         attn = jax.nn.softmax(attn.reshape(n, m, nl * p), -1).reshape(n, m, nl, p)
+        if anchor_w is not None:                 # point p belongs to anchor p mod D
+            attn = attn * jnp.tile(anchor_w, pz)[:, None, None, :]
         sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
         out = sample(value[None], shapes, loc[None], attn[None])[0]
+        if geo_embed is not None:
+            out = out + nn.Dense(c, name="geo_value")(geo_embed)
         out = out * hit[:, None].astype(out.dtype)
         proj = nn.Dense(c, kernel_init=XAVIER, name="output_proj")
         out = proj(out)

@@ -35,6 +35,11 @@ class PerceptionTrainConfig:
                                   # CPU at the cpu preset (the gather's backward is a scatter)
     init: str = ""                # an exported perception folder to start from (fine-tuning);
                                   # "" starts from the seed's initialisation
+    lambda_depth: float = 1.0     # weight of the depth head's loss (mapping depth_bins > 0)
+    shift_cells: int = 0          # each window's grid origin moves by whole cells, uniform in
+                                  # [-shift_cells, shift_cells] per axis (label re-lifted)
+    rotate: bool = False          # ... and its world turns by a random number of quarter turns
+    control: str = ""             # "black": train on black frames (the no-vision control)
     checkpoint_every: int = 200
     log_every: int = 10
     seed: int = 0
@@ -42,6 +47,16 @@ class PerceptionTrainConfig:
     def __post_init__(self):
         if self.objective not in ("joint", "image"):
             raise UserError(f"objective must be 'joint' or 'image', got {self.objective!r}")
+        if self.control not in ("", "black"):
+            raise UserError(f"control must be '' or 'black', got {self.control!r}")
+        if self.shift_cells < 0:
+            raise UserError(f"shift_cells must be >= 0, got {self.shift_cells}")
+
+    def step_config(self) -> "PerceptionTrainConfig":
+        """This config with the fields only the host's batches read at their defaults: runs
+        that differ only in their data share one compiled step."""
+        return dataclasses.replace(self, shift_cells=0, rotate=False, control="",
+                                   checkpoint_every=200, log_every=10, init="")
 
     @classmethod
     def tiny(cls, **kw):

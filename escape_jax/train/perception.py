@@ -34,8 +34,10 @@ from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
+from escape_jax.model.depth import depth_loss
 from escape_jax.model.grounding import mask_logits
 from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
+from escape_jax.train.augment import black_frames, origin_shifts, quarter_turns
 from escape_jax.train.checkpoint import CheckpointError, load_params, read_meta
 from escape_jax.train.config import PerceptionTrainConfig
 from escape_jax.train.loop import fit
@@ -69,23 +71,28 @@ def soft_dice(logits, labels, axes):
 
 
 def episode_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, ep: dict, rng):
-    """(L_map, L_img) averaged over the frames of one window."""
+    """(L_map, L_img, L_depth) averaged over the frames of one window (L_depth 0 without a
+    depth head)."""
     mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
 
     def body(mem, xs):
-        rgb, pose, map_label, semantic, classes, t = xs
+        rgb, pose, map_label, semantic, classes, depth, t = xs
         key = None if rng is None else jax.random.fold_in(rng, t)
         mem, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=rgb, pose=pose), key)
         l_map = weighted_bce(out.map_logits, map_label, tcfg.pos_weight)
         if tcfg.dice_map:
             l_map = l_map + tcfg.dice_map * soft_dice(out.map_logits, map_label, (0, 1))
         masks = mapping.grounding(params, mem, out, classes, size=semantic.shape[0])
-        return mem, (l_map, mask_loss(masks, semantic[None] == classes[:, None, None], tcfg))
+        l_img = mask_loss(masks, semantic[None] == classes[:, None, None], tcfg)
+        l_depth = depth_loss(out.depth_logits, depth, mcfg) if mcfg.depth_bins else 0.0
+        return mem, (l_map, l_img, l_depth)
 
     t = jnp.arange(ep["rgb"].shape[0])
-    _, (l_map, l_img) = jax.lax.scan(
-        body, mem, (ep["rgb"], ep["pose"], ep["map_label"], ep["semantic"], ep["classes"], t))
-    return l_map.mean(), l_img.mean()
+    depth = ep["depth"] if mcfg.depth_bins else t
+    _, (l_map, l_img, l_depth) = jax.lax.scan(
+        body, mem, (ep["rgb"], ep["pose"], ep["map_label"], ep["semantic"], ep["classes"],
+                    depth, t))
+    return l_map.mean(), l_img.mean(), jnp.mean(l_depth)
 
 
 def mask_loss(masks, target, tcfg: PerceptionTrainConfig):
@@ -100,22 +107,33 @@ def mask_loss(masks, target, tcfg: PerceptionTrainConfig):
 def frame_loss(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, rgb, semantic):
     """The image objective of one frame: every class's mask from its class vector and the 2D
     features (no memory), scored like L_img against the true masks."""
+    return frame_losses(params, mcfg, tcfg, rgb, semantic)[0]
+
+
+def frame_losses(params, mcfg: MappingConfig, tcfg: PerceptionTrainConfig, rgb, semantic,
+                 depth=None):
+    """(`frame_loss`, the depth head's loss on the true depth f32[S, S]; 0 without a depth
+    head or a depth)."""
     if not mcfg.class_embed:
         raise UserError("objective='image' trains the class vectors: needs a mapping config "
                          "with class_embed=True")
-    feat = EpisodicSpatialMemory(mcfg).apply(params, normalise_frame(rgb, mcfg.image_size),
-                                             method=EpisodicSpatialMemory.pixels)
+    feat, depth_logits = EpisodicSpatialMemory(mcfg).apply(
+        params, normalise_frame(rgb, mcfg.image_size), method=EpisodicSpatialMemory.pixels_and_depth)
     table = params["params"]["grounder"]["class_embed"]
     masks = mapping.upsample_masks(mask_logits(table, feat), semantic.shape[0])
     classes = jnp.arange(mcfg.num_classes)
-    return mask_loss(masks, semantic[None] == classes[:, None, None], tcfg)
+    l_img = mask_loss(masks, semantic[None] == classes[:, None, None], tcfg)
+    use_depth = mcfg.depth_bins and depth is not None
+    return l_img, depth_loss(depth_logits, depth, mcfg) if use_depth else jnp.float32(0.0)
 
 
 def image_trainable(params):
-    """bool pytree: what the image objective trains (backbone, pixel head, class vectors)."""
+    """bool pytree: what the image objective trains (backbone, pixel and depth heads, class
+    vectors)."""
     def keep(path, _):
         keys = [getattr(k, "key", None) for k in path]
-        return keys[1] in ("backbone", "pixel_head") or keys[1:3] == ["grounder", "class_embed"]
+        return (keys[1] in ("backbone", "pixel_head", "depth_head")
+                or keys[1:3] == ["grounder", "class_embed"])
     return jax.tree_util.tree_map_with_path(keep, params)
 
 
@@ -124,13 +142,18 @@ def make_train_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx):
 
     def loss_fn(params, batch, rng):
         if tcfg.objective == "image":
-            l_img = jax.vmap(lambda r, s: frame_loss(params, mcfg, tcfg, r, s))(
-                batch["rgb"], batch["semantic"]).mean()
-            return l_img, {"l_img": l_img}
+            depth = batch["depth"] if mcfg.depth_bins else batch["semantic"]
+            l_img, l_depth = jax.vmap(lambda r, s, d: frame_losses(params, mcfg, tcfg, r, s, d))(
+                batch["rgb"], batch["semantic"], depth)
+            l_img, l_depth = l_img.mean(), l_depth.mean()
+            parts = {"l_img": l_img, **({"l_depth": l_depth} if mcfg.depth_bins else {})}
+            return l_img + tcfg.lambda_depth * l_depth, parts
         keys = jax.random.split(rng, batch["rgb"].shape[0])
-        l_map, l_img = jax.vmap(lambda ep, k: episode_losses(params, mcfg, tcfg, ep, k))(batch, keys)
-        l_map, l_img = l_map.mean(), l_img.mean()
-        return l_map + tcfg.lambda_img * l_img, {"l_map": l_map, "l_img": l_img}
+        l_map, l_img, l_depth = jax.vmap(
+            lambda ep, k: episode_losses(params, mcfg, tcfg, ep, k))(batch, keys)
+        l_map, l_img, l_depth = l_map.mean(), l_img.mean(), l_depth.mean()
+        parts = {"l_map": l_map, "l_img": l_img, **({"l_depth": l_depth} if mcfg.depth_bins else {})}
+        return l_map + tcfg.lambda_img * l_img + tcfg.lambda_depth * l_depth, parts
 
     def train_step(state: TrainState, batch: dict):
         rng = jax.random.fold_in(jax.random.key(tcfg.seed), state.step)
@@ -162,7 +185,9 @@ def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim:
             rec = ds[int(i)]
             items.append((rec, int(rng.integers(0, rec.length + 1))))
         w = ds.window_arrays(items, 1, mcfg.grid_size, render, maps=False)
-        return {"rgb": w["rgb"][:, 0], "semantic": w["semantic"][:, 0]}
+        w = black_frames(w) if tcfg.control == "black" else w
+        out = {"rgb": w["rgb"][:, 0], "semantic": w["semantic"][:, 0]}
+        return {**out, "depth": w["depth"][:, 0]} if mcfg.depth_bins else out
     usable = ds.usable(tcfg.window)
     picks = rng.choice(len(usable), size=tcfg.batch, replace=len(usable) < tcfg.batch)
     items = []
@@ -170,11 +195,18 @@ def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim:
         rec = ds[int(usable[p])]
         t0 = int(rng.integers(0, rec.length + 2 - tcfg.window))
         items.append((rec, t0))
-    w = ds.window_arrays(items, tcfg.window, mcfg.grid_size, render, labeller)
+    shifts = (origin_shifts(rng, tcfg.batch, tcfg.shift_cells, mcfg.cell)
+              if tcfg.shift_cells else None)
+    w = ds.window_arrays(items, tcfg.window, mcfg.grid_size, render, labeller, shifts=shifts)
+    if tcfg.rotate:
+        w = quarter_turns(w, rng.integers(0, 4, size=tcfg.batch), mcfg.grid_size, mcfg.cell)
+    if tcfg.control == "black":
+        w = black_frames(w)
     classes = np.stack([[pick_classes(s, tcfg.classes_per_frame, rng) for s in ep]
                         for ep in w["semantic"]])
-    return {"rgb": w["rgb"], "pose": w["pose"], "map_label": w["map_label"],
-            "semantic": w["semantic"], "classes": classes}
+    out = {"rgb": w["rgb"], "pose": w["pose"], "map_label": w["map_label"],
+           "semantic": w["semantic"], "classes": classes}
+    return {**out, "depth": w["depth"]} if mcfg.depth_bins else out
 
 
 @functools.lru_cache(maxsize=8)
@@ -196,7 +228,8 @@ def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainSta
 
 
 FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
-             "ome_anchor_prior")                                 # same params otherwise
+             "ome_anchor_prior", "ome_geometry", "depth_bins", "depth_max",
+             "depth_weighting")       # same params otherwise, or new ones kept at their init
 
 
 def _start_from(folder: str, mcfg: MappingConfig, fresh):
@@ -234,7 +267,7 @@ def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
     sim = SimConfig.default(resolution=mcfg.image_size)
     render = batched_renderer(sim)
     labeller = window_labeller(sim, mcfg.grid_size, mcfg.cell)
-    step_fn, tx = compiled_step(mcfg, tcfg)
+    step_fn, tx = compiled_step(mcfg, tcfg.step_config())
     image = tcfg.objective == "image"
     return fit(name="perception", state=init_state(mcfg, tcfg, tx), step_fn=step_fn,
                batch_fn=lambda step: batch_at(ds, step, tcfg, sim, mcfg, render, labeller),
@@ -243,5 +276,6 @@ def train(tcfg: PerceptionTrainConfig, data: str | Path, workdir: str | Path,
                checkpoint_every=tcfg.checkpoint_every, log_every=tcfg.log_every,
                workdir=workdir, meta=run_meta(tcfg, mcfg, data), resume=resume,
                stop_after=stop_after, quiet=quiet, num_devices=num_devices,
-               curves=("loss",) if image else ("loss", "l_map", "l_img"),
+               curves=(("loss",) if image else ("loss", "l_map", "l_img"))
+               + (("l_depth",) if mcfg.depth_bins else ()),
                meta_defaults=run_meta(PerceptionTrainConfig(), MappingConfig(), data))

@@ -1,0 +1,63 @@
+"""The depth cue (issue 22): depth bins, their training target, and OME's anchor weights.
+
+Sampling a cell's pillar anchors says what lies along their rays, not how far along: every
+cell on a ray reads the same pixel. BEVDepth's answer is a per-pixel distribution over depth
+bins trained on true depth; at run time it is predicted from RGB alone. Here the simulator's
+depth is the training target (`depth_target`: the share of each stride-8 feature pixel's
+pixels in each bin, linear between bin centres), and with `depth_weighting` OME weights each
+anchor's samples by the predicted share at the anchor's own depth (`anchor_weights`, as
+Lift-Splat weights a pixel's feature by its depth probability), so a cell in front of or
+behind the visible surface receives little.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from escape_jax.model.config import MappingConfig
+from escape_jax.model.deform_attn import ms_deform_attn, ms_deform_attn_dense
+
+
+def bin_centres(cfg: MappingConfig) -> jax.Array:
+    """f32[depth_bins]: centres of equal bins over (0, depth_max]."""
+    return (jnp.arange(cfg.depth_bins, dtype=jnp.float32) + 0.5) * (cfg.depth_max / cfg.depth_bins)
+
+
+def soft_bins(depth, cfg: MappingConfig) -> jax.Array:
+    """f32[..., depth_bins]: each depth split linearly between its two nearest bin centres
+    (clamped to the first and last), so the weights sum to 1."""
+    step = cfg.depth_max / cfg.depth_bins
+    pos = jnp.clip(jnp.asarray(depth, jnp.float32) / step - 0.5, 0.0, cfg.depth_bins - 1.0)
+    return jax.nn.relu(1.0 - jnp.abs(pos[..., None] - jnp.arange(cfg.depth_bins)))
+
+
+def depth_target(depth, shape, cfg: MappingConfig) -> jax.Array:
+    """f32[h, w, depth_bins]: the depth histogram of each feature pixel of a frame's true
+    depth f32[S, S] (soft bins averaged over the pixel's block; each row sums to 1)."""
+    h, w = shape
+    f = -(-depth.shape[0] // h)                   # the feature stride (ceil, as the backbone)
+    soft = soft_bins(jax.image.resize(depth, (h * f, w * f), "nearest"), cfg)
+    return soft.reshape(h, f, w, f, cfg.depth_bins).mean((1, 3))
+
+
+def depth_loss(logits, depth, cfg: MappingConfig) -> jax.Array:
+    """Cross-entropy of predicted depth logits f32[h, w, bins] against `depth_target`."""
+    target = depth_target(depth, logits.shape[:2], cfg)
+    return -jnp.mean(jnp.sum(target * jax.nn.log_softmax(logits, -1), -1))
+
+
+def anchor_weights(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:
+    """f32[N, D]: for each cell's anchors, the predicted share of the pixel under the anchor
+    (bilinear, zero off the image) that lies at the anchor's depth.
+
+    depth_logits f32[h, w, bins]; uv f32[N, D, 2] normalised; anchor_depth f32[N, D] metres
+    along the optical axis (negative behind the camera: weight 0 once clamped to bin 0 is off
+    the image anyway)."""
+    h, w, nb = depth_logits.shape
+    n, d = anchor_depth.shape
+    prob = jax.nn.softmax(depth_logits, -1).reshape(1, h * w, 1, nb)
+    loc = uv.reshape(1, n * d, 1, 1, 1, 2)
+    sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
+    at_pixel = sample(prob, ((h, w),), loc, jnp.ones((1, n * d, 1, 1, 1)))
+    return jnp.sum(at_pixel.reshape(n, d, nb) * soft_bins(anchor_depth, cfg), -1)
