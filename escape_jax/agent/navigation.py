@@ -26,6 +26,7 @@ class NavMap:
         self.visited = np.zeros((grid, grid), bool)
         self.blocked = np.zeros((grid, grid), bool)
         self.navigable = np.zeros((grid, grid), bool)
+        self.safe = self.navigable
 
     def cell(self, ix: int, iz: int) -> tuple[int, int]:
         """Memory cell of a pose's (ix, iz) cell offsets from the start."""
@@ -43,26 +44,40 @@ class NavMap:
         if self.inside(c):
             self.blocked[c] = True
 
-    def update(self, map_navigable: np.ndarray, known: np.ndarray) -> np.ndarray:
-        """bool[G, G]: what the agent may walk on now, given the map's navigable cells and
-        the cells it knows anything about. Unknown cells within `blind` cells of a cell
-        stood on count as free: the camera first sees the floor 0.42 m ahead looking 45
-        degrees down (0.91 m at 30), so the cells around the agent are never mapped, while
-        what would block it there stands tall enough to be; walking looking down maps every
-        cell before the agent enters it, and a cell mapped as an obstacle leaves the route."""
-        band = _grow(self.visited, self.blind) & ~np.asarray(known, bool)
-        self.navigable = (np.asarray(map_navigable, bool) | self.visited | band) & ~self.blocked
+    def update(self, map_navigable: np.ndarray, known: np.ndarray,
+               obstacle: np.ndarray | None = None) -> np.ndarray:
+        """bool[G, G]: what the agent may walk on now, given the map's navigable cells, the
+        cells it knows anything about and its obstacle cells.
+
+        Unknown cells within `blind` cells of a cell stood on count as free: the camera first
+        sees the floor 0.42 m ahead looking 45 degrees down (0.91 m at 30), so the cells
+        around the agent are never mapped, while what would block it there stands tall
+        enough to be; walking looking down maps every cell before the agent enters it.
+        Routes go through `safe` cells first, those not next to an obstacle (8-neighbours):
+        a quarter of the floor cells a map shows are too close to furniture for ALFRED's
+        agent to stand on (4% once obstacles are grown by a cell; measured on 5 train
+        episodes with the oracle map), and every bump counts towards the 10 failures."""
+        free = ~np.asarray(known, bool) & _grow(self.visited, self.blind)
+        loose = np.asarray(map_navigable, bool) | free
+        near = (_grow_square(np.asarray(obstacle, bool)) if obstacle is not None
+                else np.zeros_like(loose))
+        self.navigable = (loose | self.visited) & ~self.blocked
+        self.safe = ((loose & ~near) | self.visited) & ~self.blocked
         return self.navigable
 
     def route(self, start: tuple[int, int, int], goals: np.ndarray):
-        """(actions, goal pose) of a shortest route to any of the `goals` cells, or None."""
-        if not goals.any():
+        """(actions, goal pose) of a shortest route to any of the navigable `goals` cells
+        through safe cells (a goal itself may be next to an obstacle: one stands by the
+        counter), else through any navigable ones; None when there is none."""
+        ok = goals & self.navigable
+        if not ok.any():
             return None
-        dist = navlib.bfs(self.navigable, start, goals)
-        goal = navlib.nearest(dist, goals)
-        if goal is None:
-            return None
-        return navlib.path_to(self.navigable, dist, goal), goal
+        for nav in (self.safe | ok, self.navigable):
+            dist = navlib.bfs(nav, start, ok)
+            goal = navlib.nearest(dist, ok)
+            if goal is not None:
+                return navlib.path_to(nav, dist, goal), goal
+        return None
 
     def still_open(self, start: tuple[int, int, int], actions) -> bool:
         """Whether every MoveAhead of a planned route still lands on a navigable cell."""
@@ -84,6 +99,11 @@ def _grow(a: np.ndarray, r: int) -> np.ndarray:
     """a dilated by a disk of radius r cells."""
     k = (disk(2 * r + 1, (r, r), r)).astype(np.uint8)
     return cv2.dilate(a.astype(np.uint8), k).astype(bool)
+
+
+def _grow_square(a: np.ndarray) -> np.ndarray:
+    """a with its 8 neighbours set."""
+    return cv2.dilate(a.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
 
 
 def disk(grid: int, centre, radius_cells: float) -> np.ndarray:

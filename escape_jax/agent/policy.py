@@ -24,8 +24,10 @@ monitor's vector):
              another cell, then the next-best target cell, while exploration resumes when no
              target is left; an Open, Close or ToggleOff that fails twice is skipped (the
              receptacle was probably in that state already)
-  search     a PickupObject target still unseen after `explore_budget` destinations is looked
-             for inside the closed receptacles of the map (opened, looked into, closed again)
+  search     a target that can be put away (a pickupable: to pick up, slice, or put into) still
+             unseen after `explore_budget` destinations is looked for inside the closed
+             receptacles of the map (opened, looked into, closed again); a sink basin not
+             in the map is looked for by its faucet
   give up    Stop after `give_up_after` destinations
 
 It never reads the world: only Views, its own integrated pose and the success flags.
@@ -51,6 +53,7 @@ SKIPPABLE = ("OpenObject", "CloseObject", "ToggleObjectOff")
 SEARCHED = np.array([cat.CLASS_ID[t] for t in ("Fridge", "Cabinet", "Drawer", "Microwave",
                                                 "Safe")])
 ALTERNATES = {"Knife": "ButterKnife", "ButterKnife": "Knife"}   # either slices
+PROXIES = {"SinkBasin": "Faucet", "Faucet": "SinkBasin"}
 K = 3   # classes asked of perception per step
 
 
@@ -107,6 +110,7 @@ class Policy:
         self.done, self.ended_by = False, ""
         self.stats = collections.Counter()
         self.put_at = None           # the cell the last PutObject aimed at
+        self.acted_cell = None       # the cell the last interaction aimed at
         self.put_cells = None        # pick_two: where the first object went
         self.search = None           # {"cls", "cell", "stage": open | check | close}
         self.searched = np.zeros((g, g), bool)
@@ -129,8 +133,15 @@ class Policy:
         if self.search is not None:
             self.asked = (self.search["cls"], self._targets()[0], -1)
         else:
-            self.asked = self._targets() + (self._context()[0],)
+            ctx = self._context()[0]
+            self.asked = self._targets() + (ctx if ctx >= 0 else self._proxy(),)
         return self.asked
+
+    def _proxy(self) -> int:
+        """A class standing next to the target, to look for it by when the map does not
+        show it: a basin sunk in a counter shows from close by only, its faucet from afar."""
+        g = self.subgoal()
+        return class_of(PROXIES.get(g[1], "")) if g is not None else -1
 
     def observe(self, last_ok: bool) -> None:
         """Take in the success flag of the action `decide` returned last."""
@@ -155,7 +166,7 @@ class Policy:
         if self.done or self.k >= len(self.subgoals):
             self.done, self.ended_by = True, self.ended_by or "stop"
             return self._issue(STOP)
-        self.nav.update(view.navigable, view.top != 255)
+        self.nav.update(view.navigable, view.top != 255, view.obstacle)
         for _ in range(8):                   # the plan may change a few times in one step
             out = self._think(view)
             if out is not None:
@@ -173,6 +184,7 @@ class Policy:
         action, classes, kind = self._interaction()
         mask = self._mask(view, classes)
         if mask is not None and self._may_interact(view, classes):
+            self.acted_cell = self._cell_under(view, classes, mask)
             return self._issue(action, mask, kind)
         if self.queue:
             return self._issue(self.queue.popleft())
@@ -211,9 +223,11 @@ class Policy:
         parts = [labels == i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable") + 1
                  if stats[i, cv2.CC_STAT_AREA] >= least]
         if other is not None and how == "avoid":
-            parts = [p for p in parts if not _touches(p, other)]
-        elif other is not None:          # prefer: the part in (or holding) the context class
-            parts = [p for p in parts if _touches(p, other)] + parts
+            parts = [p for p in parts if _around(p, other) <= 0.1]
+        elif other is not None:          # prefer: the part most inside (or holding) the class
+            score = [_around(p, other) for p in parts]
+            parts = [p for sc, p in sorted(zip(score, parts), key=lambda x: -x[0])
+                     if sc > 0 or not self._back_out()]    # taken back out: from in there
         return parts[0] if parts else None
 
     def _may_interact(self, view, classes) -> bool:
@@ -239,6 +253,9 @@ class Policy:
             cells &= ~self.put_cells
         elif how == "prefer" and self._back_out():
             cells |= disk(self.cfg.grid, self.put_at, 1)     # it is where it was put
+        proxy = self._slots((self._proxy(),)) if ctx < 0 and self._proxy() >= 0 else []
+        if proxy and not (cells & ~self.suppress).any():
+            cells = view.class_map[proxy[0]] > THRESHOLD
         return cells & ~self.suppress
 
     def _back_out(self) -> bool:
@@ -348,13 +365,31 @@ class Policy:
         return self.nav.cell(self.pose.ix, self.pose.iz)
 
     def _focus(self):
-        """The cell acted on: the target cell when it is within reach, else two ahead."""
+        """The cell the last interaction acted on (`_cell_under`)."""
+        return self.acted_cell
+
+    def _cell_under(self, view, classes, mask):
+        """The map cell an interaction acts on: of the class's cells within the 1.5 m reach,
+        the one whose bearing is nearest the mask's (its centroid's column over the 60-degree
+        view), nearer first; two cells ahead when the map has none there."""
         here = np.array(self._cell())
-        if (self.target_cell is not None and np.hypot(*(np.array(self.target_cell) - here))
-                <= self.cfg.reach / self.cfg.cell + 1):
-            return self.target_cell
+        slots = self._slots(classes)
+        reach = 1.5 / self.cfg.cell
+        cells = np.zeros_like(self.nav.visited)
+        if slots:
+            cells = (np.max(view.class_map[slots], 0) > THRESHOLD) & disk(
+                self.cfg.grid, tuple(here), reach)
         ahead = np.array(self.nav.cell(*self.pose.ahead())) - here
-        return tuple(int(v) for v in here + 2 * ahead)
+        if not cells.any():
+            return tuple(int(v) for v in here + 2 * ahead)
+        cols = np.nonzero(mask)[1]
+        off = (cols.mean() / mask.shape[1] - 0.5) * 60.0          # degrees right of the axis
+        idx = np.argwhere(cells)
+        d = idx - here
+        bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) - self.pose.yaw
+        gap = np.abs((bearing - off + 180) % 360 - 180)
+        best = idx[np.lexsort((np.hypot(*d.T), np.round(gap / 10)))[0]]
+        return tuple(int(v) for v in best)
 
     def _node(self):
         c = self._cell()
@@ -485,7 +520,7 @@ class Policy:
     # -- searching closed receptacles -------------------------------------------------------
     def _start_search(self, view) -> bool:
         g = self.subgoal()
-        if g is None or g[0] != "PickupObject":
+        if g is None or g[1] not in cat.PICKUPABLE:     # only small things are put away
             return False
         cells = np.isin(view.top, SEARCHED) & ~self.searched
         if not cells.any():
@@ -523,9 +558,11 @@ class Policy:
         self.explored = 0
 
 
-def _touches(part: np.ndarray, other: np.ndarray) -> bool:
-    """Whether `other` covers a tenth of the 3-pixel ring around a mask component."""
+def _around(part: np.ndarray, other: np.ndarray) -> float:
+    """The fraction of the 3-pixel ring around a mask component (holes in it included) that
+    `other` covers: near 1 for a thing inside an open microwave, some for a bowl holding an
+    apple, none for a thing elsewhere."""
     grown = cv2.dilate(part.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
     ring = grown & ~part
-    return bool(ring.any()) and other[ring].mean() > 0.1
+    return float(other[ring].mean()) if ring.any() else 0.0
 
