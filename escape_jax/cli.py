@@ -117,6 +117,8 @@ def cmd_evaluate(a) -> int:
                         language=a.language, aep=not a.no_aep, seed=a.seed,
                         perception_dir=a.perception_dir, monitor_dir=a.monitor_dir,
                         parser_dir=a.parser_dir)
+    if a.expert:
+        return ev.expert(cfg, a.json)
     return ev.main(cfg, a.out, a.batch, parse_shard(a.shard), a.resume, a.video, a.json)
 
 
@@ -196,7 +198,7 @@ def cmd_eval_perception(a) -> int:
 
     return eval_main(split=a.split, data=a.data, layouts=a.layouts, limit=a.limit,
                      as_json=a.json, perception=a.perception, monitor=a.monitor,
-                     frames=a.frames)
+                     frames=a.frames, control=a.control)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -267,6 +269,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--perception-dir", default=None, help="perception checkpoint folder")
     ev.add_argument("--monitor-dir", default=None, help="monitor checkpoint folder")
     ev.add_argument("--parser-dir", default=None, help="parser folder (default: shipped)")
+    ev.add_argument("--expert", action="store_true",
+                    help="instead of the agent: the full-knowledge expert on the same episodes")
     ev.add_argument("--json", action="store_true", help="print JSON lines")
     ev.set_defaults(fn=cmd_evaluate)
 
@@ -309,6 +313,9 @@ def build_parser() -> argparse.ArgumentParser:
     epc.add_argument("--monitor", default=None,
                      help="params folder (default: shipped; 'none' skips the monitor)")
     epc.add_argument("--frames", type=int, default=32, help="frames scanned per trajectory")
+    epc.add_argument("--control", default="none", choices=("none", "black", "shift"),
+                     help="score the same model on black frames or with its grid origin "
+                          "shifted by random whole cells: what it gets without seeing")
     epc.set_defaults(fn=cmd_eval_perception)
 
     tr = sub.add_parser("train", help="train a component").add_subparsers(dest="cmd",

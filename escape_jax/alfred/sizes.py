@@ -18,6 +18,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 
 from escape_jax import categories as cat, geometry
 from escape_jax.config import CAMERA_HEIGHT, CELL, FOV_DEG
@@ -204,8 +205,8 @@ def _fit(idx, pos, rot, cam, yaw, hor, bbox, weight, prior_half, prior_off, prio
         half = jnp.exp(p["log_half"])[idx]
         lo, hi = world_box(pos, half, p["off"][idx], rot)
         pred = project_box(lo, hi, cam, yaw, hor, sharp=0.2)
-        err = jnp.abs(pred - (bbox + FAR_EDGES)) / IMAGE
-        err = jnp.where(err < 0.02, 0.5 * err ** 2 / 0.02, err - 0.01)
+        # smooth L1 in image fractions: quadratic within 2% of the image, then linear
+        err = optax.losses.huber_loss(pred / IMAGE, (bbox + FAR_EDGES) / IMAGE, delta=0.02) / 0.02
         total = jnp.maximum(jnp.sum(weight), 1.0)
         data = jnp.sum(weight[:, None] * err) / total
         # each key's prior counts as much as its share of the data: a key seen from few poses
@@ -215,23 +216,17 @@ def _fit(idx, pos, rot, cam, yaw, hor, bbox, weight, prior_half, prior_off, prio
                       + ((p["off"] - prior_off) / 0.3) ** 2, -1)
         return data + 0.05 * jnp.sum(prior_w * share * dev)
 
-    lr = 0.03
-    m = jax.tree.map(jnp.zeros_like, params)
-    v = jax.tree.map(jnp.zeros_like, params)
+    tx = optax.adam(0.03)
 
-    def step(carry, t):
-        p, m, v = carry
-        g = jax.grad(loss_fn)(p)
-        m = jax.tree.map(lambda a, b: 0.9 * a + 0.1 * b, m, g)
-        v = jax.tree.map(lambda a, b: 0.999 * a + 0.001 * b * b, v, g)
-        k = t + 1.0
-        p = jax.tree.map(lambda a, mm, vv: a - lr * (mm / (1 - 0.9 ** k)) /
-                         (jnp.sqrt(vv / (1 - 0.999 ** k)) + 1e-8), p, m, v)
+    def step(carry, _):
+        p, opt = carry
+        updates, opt = tx.update(jax.grad(loss_fn)(p), opt, p)
+        p = optax.apply_updates(p, updates)
         p = {"log_half": jnp.clip(p["log_half"], jnp.log(0.005), jnp.log(4.0)),
              "off": jnp.clip(p["off"], -2.0, 2.0)}
-        return (p, m, v), None
+        return (p, opt), None
 
-    (params, _, _), _ = jax.lax.scan(step, (params, m, v), jnp.arange(steps, dtype=jnp.float32))
+    (params, _), _ = jax.lax.scan(step, (params, tx.init(params)), None, length=steps)
     return jnp.exp(params["log_half"]), params["off"]
 
 

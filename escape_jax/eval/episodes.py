@@ -237,6 +237,24 @@ class ExpertLengths:
                 bar.update(1)
 
 
+def expert_lines(specs, cache: ExpertLengths, split: str) -> list[dict]:
+    """The expert's episode lines (full knowledge, true parameters) from the cache, for the
+    same metrics as the agent's: its length is its step count, ALFRED's L* the reference."""
+    out = []
+    for s in specs:
+        rec = cache.known[s.task_id]
+        sat, tot = rec["goal"]
+        line = {"id": s.id, "split": split, "task_id": s.task_id, "ann_index": s.ann_index,
+                "floor_plan": s.floor_plan, "task_type": s.task_type, "perception": "expert",
+                "success": bool(rec["success"]), "goal_satisfied": sat, "goal_total": tot,
+                "steps": rec["length"], "expert_length": s.expert_length or rec["length"],
+                "parse_correct": True, "ended_by": "stop", "target_seen": True,
+                "nav_failures": 0, "interaction_failures": 0}
+        line["failure"] = None if line["success"] else "other"
+        out.append(line)
+    return out
+
+
 # -- the lockstep loop ------------------------------------------------------------------------------
 @dataclasses.dataclass
 class _Lane:

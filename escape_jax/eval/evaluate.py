@@ -161,6 +161,26 @@ def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool) -> int
     return 0
 
 
+def expert(cfg: EvalConfig, as_json: bool = False) -> int:
+    """`escape evaluate --expert`: the full-knowledge expert on the same episodes, through the
+    same metrics (its runs are cached per task under runs/cache)."""
+    cfg.check()
+    specs, sim = E.alfred_specs(cfg.split, cfg.data, cfg.layouts)
+    chosen = E.select(specs, cfg.episodes)
+    cache = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
+    cache.ensure(chosen, E._env(sim), quiet=False)
+    summary = E.summarise(E.expert_lines(chosen, cache, specs[0].split))
+    base = {**dataclasses.asdict(cfg), "perception": "expert", "language": "oracle"}
+    if as_json:
+        for line in E.metric_lines(summary, base):
+            print(json.dumps(line))
+    else:
+        print(f"{cfg.split} expert (full knowledge, true parameters): "
+              f"{summary['episodes']} episodes")
+        print(E.format_table(summary))
+    return 0
+
+
 def merge(out, as_json: bool = False) -> int:
     """Combine the shards of a folder: every shard must be complete."""
     out = Path(out)
