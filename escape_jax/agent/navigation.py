@@ -26,7 +26,7 @@ class NavMap:
         self.visited = np.zeros((grid, grid), bool)
         self.blocked = np.zeros((grid, grid), bool)
         self.navigable = np.zeros((grid, grid), bool)
-        self.safe = self.navigable
+        self.safe = self.open = self.navigable
 
     def cell(self, ix: int, iz: int) -> tuple[int, int]:
         """Memory cell of a pose's (ix, iz) cell offsets from the start."""
@@ -63,16 +63,18 @@ class NavMap:
                 else np.zeros_like(loose))
         self.navigable = (loose | self.visited) & ~self.blocked
         self.safe = ((loose & ~near) | self.visited) & ~self.blocked
+        self.open = (self.navigable | ~np.asarray(known, bool)) & ~self.blocked
         return self.navigable
 
     def route(self, start: tuple[int, int, int], goals: np.ndarray):
         """(actions, goal pose) of a shortest route to any of the navigable `goals` cells
         through safe cells (a goal itself may be next to an obstacle: one stands by the
-        counter), else through any navigable ones; None when there is none."""
+        counter), else through any navigable ones, else through unmapped cells too (a map
+        that shows no floor still lets the agent move, bumps teaching it); None if none."""
         ok = goals & self.navigable
-        if not ok.any():
-            return None
-        for nav in (self.safe | ok, self.navigable):
+        for nav, ok in ((self.safe | ok, ok), (self.navigable, ok), (self.open, goals & self.open)):
+            if not ok.any():
+                continue
             dist = navlib.bfs(nav, start, ok)
             goal = navlib.nearest(dist, ok)
             if goal is not None:
@@ -80,13 +82,14 @@ class NavMap:
         return None
 
     def still_open(self, start: tuple[int, int, int], actions) -> bool:
-        """Whether every MoveAhead of a planned route still lands on a navigable cell."""
+        """Whether every MoveAhead of a planned route still lands on a cell that is not
+        blocked nor mapped as anything but free floor."""
         x, z, k = start
         for a in actions:
             if a == navlib.MOVE:
                 dx, dz = navlib.HEADING[k]
                 x, z = x + dx, z + dz
-                if not (self.inside((x, z)) and self.navigable[x, z]):
+                if not (self.inside((x, z)) and self.open[x, z]):
                     return False
             elif a == navlib.LEFT:
                 k = (k + 3) % 4

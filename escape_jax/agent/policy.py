@@ -506,7 +506,8 @@ class Policy:
             return None
         nav = self.nav.navigable
         far = ~disk(self.cfg.grid, self._cell(), self.cfg.explore_min / self.cfg.cell)
-        for cand in (frontier(nav, view.top != 255) & far, nav & far):
+        unmapped = (view.top == 255) & ~self.nav.blocked
+        for cand in (frontier(nav, view.top != 255) & far, nav & far, unmapped & far):
             idx = np.argwhere(cand)
             for i in self.rng.permutation(len(idx))[:6]:
                 goal = np.zeros_like(cand)

@@ -44,10 +44,13 @@ def test_route_reaches_the_nearest_goal_and_goes_stale_when_blocked():
             k = (k + (3 if a == navlib.LEFT else 1)) % 4
     assert (x, z) == (6, 2)
     assert m.still_open((2, 2, 0), actions)
-    floor[4, 8] = False                            # the gap closes
-    m.update(floor, floor)
+    floor[4, 8] = False                            # the gap closes, all else is mapped
+    everything = np.ones_like(floor)
+    m.update(floor, everything)
     assert not m.still_open((2, 2, 0), actions)
     assert m.route((2, 2, 0), goals) is None
+    m.update(floor, floor)                         # unmapped beyond the room: a way round
+    assert m.route((2, 2, 0), goals) is not None
 
 
 def test_frontier_disk_and_facing():
