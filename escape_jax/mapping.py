@@ -64,9 +64,9 @@ def observation(rgb, x, z, yaw, horizon) -> Observation:
 def _dummy_inputs(cfg: MappingConfig):
     s, n = cfg.image_size, cfg.num_cells
     uv, valid = cell_projection(cfg, jnp.zeros(4), jnp.zeros(2))
-    geo, anchor_depth = cell_geometry(cfg, jnp.zeros(4), jnp.zeros(2))
-    return (jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n), geo,
-            anchor_depth)
+    geometry = cell_geometry(cfg, jnp.zeros(4), jnp.zeros(2))
+    return (jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n),
+            *geometry)
 
 
 def init_params(seed: int, cfg: MappingConfig) -> Params:
@@ -120,13 +120,13 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
     pose = obs.pose.astype(jnp.float32)
     uv, valid = cell_projection(cfg, pose, memory.origin)
     dist = camera_distance(cfg, pose, memory.origin)
-    geo = anchor_depth = None
-    if cfg.ome_geometry or cfg.depth_weighting:
-        geo, anchor_depth = cell_geometry(cfg, pose, memory.origin)
+    geometry = (None, None, None)
+    if cfg.ome_geometry or cfg.depth_weighting or cfg.depth_evidence:
+        geometry = cell_geometry(cfg, pose, memory.origin)
     prev = memory.features.reshape(g * g, cfg.embed_dim)
     rngs = None if rng is None else {"dropout": rng}
     mem, logits, feat2d, hit, depth = EpisodicSpatialMemory(cfg).apply(
-        params, x, uv, valid, prev, dist, rng is None, geo, anchor_depth, rngs=rngs,
+        params, x, uv, valid, prev, dist, rng is None, *geometry, rngs=rngs,
         method=EpisodicSpatialMemory.step)
     new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1)
     out = MappingOutputs(map_logits=logits.reshape(g, g, -1), feat2d=feat2d,

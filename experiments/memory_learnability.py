@@ -39,9 +39,13 @@ VARIANTS = {
     "geometry": ({"ome_geometry": True}, {}),
     "depth": ({"depth_bins": 16}, {}),
     "lss": ({"depth_bins": 16, "depth_weighting": True}, {}),
+    "geometry_depth": ({"ome_geometry": True, "depth_bins": 16}, {}),
     "geometry_lss": ({"ome_geometry": True, "depth_bins": 16, "depth_weighting": True}, {}),
+    "evidence": ({"ome_geometry": True, "depth_bins": 16, "depth_evidence": True}, {}),
+    "evidence_lss": ({"ome_geometry": True, "depth_bins": 16, "depth_evidence": True,
+                      "depth_weighting": True}, {}),
     "all": ({"shared_query": True, "ome_geometry": True, "depth_bins": 16,
-             "depth_weighting": True}, {"rotate": True}),
+             "depth_weighting": True, "depth_evidence": True}, {"rotate": True}),
 }
 
 

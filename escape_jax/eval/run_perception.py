@@ -85,24 +85,31 @@ def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, percept
 
 
 def main(split: str, data=None, layouts=None, limit: int | None = PERCEPTION_TRAJECTORIES,
-         as_json: bool = False, perception=None, monitor=None, frames: int = 32) -> int:
-    """Map and image mIoU, then monitor scores, on the first `limit` trajectories (None: all)
-    of the split or of `data`."""
+         as_json: bool = False, perception=None, monitor=None, frames: int = 32,
+         control: str = "none") -> int:
+    """Map and image mIoU (and Floor IoU), then monitor scores, on the first `limit`
+    trajectories (None: all) of the split or of `data`. With `control` "black" or "shift" the
+    same model is scored on black frames / a shifted grid origin (`evaluate_perception`);
+    the monitor is then skipped."""
     params, mcfg, meta = load_perception(perception)
     source = source_name(split, data)
     ds_path = dataset_for(split, data, layouts, limit, mcfg)
-    res = evaluate_perception(params, mcfg, str(ds_path), frames=frames, limit=limit)
-    lines = [{"name": "map_miou", "split": source, "value": res["map_miou"], "unit": "mIoU",
-              "n": res["n"], "frames": frames},
-             {"name": "image_miou", "split": source, "value": res["image_miou"], "unit": "mIoU",
-              "n": res["n"], "frames": frames}]
-    if monitor != "none" and (monitor or (SHIPPED / "monitor_cpu").exists()):
+    res = evaluate_perception(params, mcfg, str(ds_path), frames=frames, limit=limit,
+                              control=control)
+    tag = {} if control == "none" else {"control": control}
+    lines = [{"name": name, "split": source, "value": res[name], "unit": unit, "n": res["n"],
+              "frames": frames, **tag}
+             for name, unit in (("map_miou", "mIoU"), ("image_miou", "mIoU"),
+                                ("floor_iou", "IoU"))]
+    if control == "none" and monitor != "none" and (monitor or (SHIPPED / "monitor_cpu").exists()):
         mparams, cfg = load_monitor(monitor)
         sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), (params, mcfg),
                           trajectories=res["n"])
         for k in ("precision", "recall", "f1"):
             lines.append({"name": f"monitor_{k}", "split": source, "value": sc[k],
                           "unit": "fraction"})
+    suffix = "" if control == "none" else f" (control: {control})"
     for line in lines:
-        print(json.dumps(line) if as_json else f"{line['name']:16s} {source}: {line['value']:.4f}")
+        print(json.dumps(line) if as_json else
+              f"{line['name']:16s} {source}: {line['value']:.4f}{suffix}")
     return 0

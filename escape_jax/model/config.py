@@ -73,6 +73,9 @@ class MappingConfig:
     depth_weighting: bool = False  # OME weights each anchor's samples by the predicted chance
                                    # that the pixel's content lies at the anchor's depth
                                    # (Lift-Splat style; needs depth_bins)
+    depth_evidence: bool = False   # OME's geometry also gets, per anchor, the predicted shares
+                                   # of its pixel at and nearer than its depth (hit / hidden /
+                                   # free space; needs depth_bins and ome_geometry)
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -98,9 +101,13 @@ class MappingConfig:
                              f"{self.ome_ring}, {self.ome_anchor_prior}")
         if not 0.0 < self.ome_capacity <= 1.0:
             raise UserError(f"ome_capacity must be in (0, 1], got {self.ome_capacity}")
-        if self.depth_bins < 0 or (self.depth_weighting and not self.depth_bins):
-            raise UserError(f"depth_weighting needs depth_bins > 0 (got depth_bins="
-                             f"{self.depth_bins})")
+        if self.depth_bins < 0 or ((self.depth_weighting or self.depth_evidence)
+                                   and not self.depth_bins):
+            raise UserError(f"depth_weighting and depth_evidence need depth_bins > 0 (got "
+                             f"depth_bins={self.depth_bins})")
+        if self.depth_evidence and not self.ome_geometry:
+            raise UserError("depth_evidence reaches OME through its geometry: needs "
+                             "ome_geometry=True")
         for name in ("grid_size", "n_ref", "num_layers", "ome_points", "mru_points", "width"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -47,17 +47,26 @@ def depth_loss(logits, depth, cfg: MappingConfig) -> jax.Array:
     return -jnp.mean(jnp.sum(target * jax.nn.log_softmax(logits, -1), -1))
 
 
-def anchor_weights(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:
-    """f32[N, D]: for each cell's anchors, the predicted share of the pixel under the anchor
-    (bilinear, zero off the image) that lies at the anchor's depth.
+def anchor_evidence(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:
+    """f32[N, D, 2]: for each cell's anchors, the predicted share of the pixel under the anchor
+    (bilinear, zero off the image) that lies AT the anchor's depth (the anchor holds what
+    the pixel shows) and the share NEARER (the anchor is hidden); the rest is farther (the
+    anchor is free space). The three partition each bin (triangles of one bin's width).
 
     depth_logits f32[h, w, bins]; uv f32[N, D, 2] normalised; anchor_depth f32[N, D] metres
-    along the optical axis (negative behind the camera: weight 0 once clamped to bin 0 is off
-    the image anyway)."""
+    along the optical axis (behind the camera an anchor is off the image: zero)."""
     h, w, nb = depth_logits.shape
     n, d = anchor_depth.shape
     prob = jax.nn.softmax(depth_logits, -1).reshape(1, h * w, 1, nb)
     loc = uv.reshape(1, n * d, 1, 1, 1, 2)
     sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
-    at_pixel = sample(prob, ((h, w),), loc, jnp.ones((1, n * d, 1, 1, 1)))
-    return jnp.sum(at_pixel.reshape(n, d, nb) * soft_bins(anchor_depth, cfg), -1)
+    at_pixel = sample(prob, ((h, w),), loc, jnp.ones((1, n * d, 1, 1, 1))).reshape(n, d, nb)
+    step = cfg.depth_max / cfg.depth_bins
+    gap = (anchor_depth[..., None] - bin_centres(cfg)) / step      # > 0: the bin is nearer
+    at, nearer = jax.nn.relu(1.0 - jnp.abs(gap)), jnp.clip(gap, 0.0, 1.0)
+    return jnp.stack([jnp.sum(at_pixel * at, -1), jnp.sum(at_pixel * nearer, -1)], -1)
+
+
+def anchor_weights(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:
+    """f32[N, D]: the share of each anchor's pixel at the anchor's depth (`anchor_evidence`)."""
+    return anchor_evidence(depth_logits, uv, anchor_depth, cfg)[..., 0]

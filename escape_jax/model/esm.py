@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from escape_jax import geometry
 from escape_jax.model.backbone import Backbone, image_mean_std
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.depth import anchor_weights
+from escape_jax.model.depth import anchor_evidence
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
 from escape_jax.model.heads import DepthHead, MapHead, PixelHead
@@ -43,15 +43,19 @@ def cell_geometry(cfg: MappingConfig, pose, origin):
     """Where every cell lies relative to the camera at `pose` (BEVFormer's ego-fixed queries
     know it from their index; an allocentric memory's must be told).
 
-    Returns (f32[N, 4 + 4 D] features: forward and sideways offset and distance of the cell
+    Returns (features f32[N, 4 + 4 D]: forward and sideways offset and distance of the cell
     centre (metres / 2), log(1 + distance); per anchor its image (u, v) - 0.5 clipped to
-    [-1.5, 1.5], in-view flag and depth / 2 clipped to [-2, 4]; and the anchors' depths
-    f32[N, D] in metres).
+    [-1.5, 1.5], in-view flag and depth / 2 clipped to [-2, 4]; probe_uv f32[N, D + 1, 2]
+    and probe_depth f32[N, D + 1] (metres along the optical axis) of the D anchors and,
+    last, the cell centre on the floor, where the depth evidence is read: the floor lies
+    below every anchor).
     """
     proj = geometry.projection_matrix(pose[0], pose[1], pose[2], pose[3], cfg.image_size,
                                       cfg.fov_deg, cfg.camera_height)
-    heights = geometry.pillar_heights(cfg.n_ref, cfg.pillar_lo, cfg.pillar_hi)
-    pts = geometry.pillar_points(cfg.grid_size, cfg.cell, origin, heights).reshape(-1, cfg.n_ref, 3)
+    heights = jnp.concatenate([geometry.pillar_heights(cfg.n_ref, cfg.pillar_lo, cfg.pillar_hi),
+                               jnp.zeros(1)])
+    pts = geometry.pillar_points(cfg.grid_size, cfg.cell, origin, heights).reshape(
+        -1, cfg.n_ref + 1, 3)
     uv, valid = geometry.project(pts, proj, cfg.image_size)
     depth = geometry.point_depth(pts, proj)
     rel = geometry.grid_centres(cfg.grid_size, cfg.cell, origin).reshape(-1, 2) - pose[:2]
@@ -60,9 +64,11 @@ def cell_geometry(cfg: MappingConfig, pose, origin):
     side = rel[:, 0] * jnp.cos(yaw) - rel[:, 1] * jnp.sin(yaw)
     dist = jnp.linalg.norm(rel, axis=-1)
     cell = jnp.stack([fwd / 2, side / 2, dist / 2, jnp.log1p(dist)], -1)
-    anchors = jnp.concatenate([jnp.clip(uv - 0.5, -1.5, 1.5), valid[..., None].astype(jnp.float32),
-                               jnp.clip(depth / 2, -2.0, 4.0)[..., None]], -1)
-    return jnp.concatenate([cell, anchors.reshape(anchors.shape[0], -1)], -1), depth
+    d = cfg.n_ref
+    anchors = jnp.concatenate([jnp.clip(uv[:, :d] - 0.5, -1.5, 1.5),
+                               valid[:, :d, None].astype(jnp.float32),
+                               jnp.clip(depth[:, :d] / 2, -2.0, 4.0)[..., None]], -1)
+    return jnp.concatenate([cell, anchors.reshape(anchors.shape[0], -1)], -1), uv, depth
 
 
 def camera_distance(cfg: MappingConfig, pose, origin):
@@ -103,11 +109,12 @@ class EpisodicSpatialMemory(nn.Module):
         return jnp.broadcast_to(self.queries, (self.cfg.num_cells, self.cfg.embed_dim))
 
     def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True, geo=None,
-             anchor_depth=None):
+             probe_uv=None, probe_depth=None):
         """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C];
-        dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo f32[N, F]
-        and anchor_depth f32[N, D] from `cell_geometry` (needed with `ome_geometry` /
-        `depth_weighting`).
+        dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo, probe_uv
+        and probe_depth from `cell_geometry` (needed with `ome_geometry` / `depth_weighting`
+        / `depth_evidence`; the evidence and the floor point's in-view flag join the
+        geometry here).
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N],
         depth logits f32[h, w, bins] or None without a depth head).
@@ -122,7 +129,15 @@ class EpisodicSpatialMemory(nn.Module):
         sel = None
         if cfg.ome_slots < cfg.num_cells:
             sel = select_cells(hit, dist, cfg.ome_slots)
-        anchor_w = anchor_weights(depth, uv, anchor_depth, cfg) if cfg.depth_weighting else None
+        anchor_w = None
+        if cfg.depth_weighting or cfg.depth_evidence:
+            evidence = anchor_evidence(depth, probe_uv, probe_depth, cfg)     # N, D + 1, 2
+            anchor_w = evidence[:, :-1, 0] if cfg.depth_weighting else None
+            if cfg.depth_evidence:
+                floor_seen = (probe_depth[:, -1] > geometry.EPS) & jnp.all(
+                    (probe_uv[:, -1] > 0) & (probe_uv[:, -1] < 1), -1)
+                geo = jnp.concatenate([geo, evidence.reshape(evidence.shape[0], -1),
+                                       floor_seen[:, None].astype(geo.dtype)], -1)
         mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
                            geo if cfg.ome_geometry else None, anchor_w)
         return mem, self.map_head(mem), feat2d, hit, depth
@@ -141,6 +156,7 @@ class EpisodicSpatialMemory(nn.Module):
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)
 
-    def init_all(self, x, uv, valid, prev, dist, geo, anchor_depth):
-        mem, logits, feat2d, _, _ = self.step(x, uv, valid, prev, dist, True, geo, anchor_depth)
+    def init_all(self, x, uv, valid, prev, dist, geo, probe_uv, probe_depth):
+        mem, logits, feat2d, _, _ = self.step(x, uv, valid, prev, dist, True, geo, probe_uv,
+                                              probe_depth)
         return self.ground(mem, logits, feat2d, jnp.arange(self.cfg.num_classes))

@@ -48,3 +48,31 @@ def test_perception_and_monitor_evaluation_run(data):
     mon = compiled_monitor(cfg)[2](0).params
     sc = monitor_eval(mon, cfg, TrajectoryDataset(data), (params, mcfg), frames=6)
     assert sc["positives"] > 0 and 0.0 <= sc["precision"] <= 1.0 and 0.0 <= sc["recall"] <= 1.0
+
+
+def test_controls_score_the_same_model_blind_or_shifted(data, capsys):
+    """A shift of at most 0 cells is no control at all; black frames feed the model zeros;
+    the report carries Floor IoU and names its control; unknown controls are refused."""
+    mcfg = MappingConfig.tiny()
+    params = mapping.init_params(0, mcfg)
+    kw = dict(frames=4, quiet=True)
+    plain = evaluate_perception(params, mcfg, str(data), **kw)
+    same = evaluate_perception(params, mcfg, str(data), control="shift", shift_cells=0, **kw)
+    assert {k: same[k] for k in ("map_miou", "image_miou", "floor_iou")} == \
+        {k: plain[k] for k in ("map_miou", "image_miou", "floor_iou")}
+    black = evaluate_perception(params, mcfg, str(data), control="black", **kw)
+    moved = evaluate_perception(params, mcfg, str(data), control="black+shift", **kw)
+    assert black["control"] == "black" and 0.0 <= moved["floor_iou"] <= 1.0
+    assert black["image_miou"] != plain["image_miou"]            # the masks did see the frames
+    with pytest.raises(ValueError, match="control"):
+        evaluate_perception(params, mcfg, str(data), control="noise", **kw)
+
+
+def test_eval_perception_cli_takes_a_control():
+    from escape_jax import cli
+
+    assert cli.build_parser().parse_args(["eval", "perception"]).control == "none"
+    a = cli.build_parser().parse_args(["eval", "perception", "--control", "black"])
+    assert a.control == "black"
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["eval", "perception", "--control", "noise"])

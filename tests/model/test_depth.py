@@ -9,8 +9,8 @@ import pytest
 from escape_jax import mapping
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.depth import (anchor_weights, bin_centres, depth_loss, depth_target,
-                                    soft_bins)
+from escape_jax.model.depth import (anchor_evidence, anchor_weights, bin_centres, depth_loss,
+                                    depth_target, soft_bins)
 from escape_jax.model.esm import GEO_FEATURES, cell_geometry, cell_projection
 
 CFG = MappingConfig.tiny(depth_bins=8, depth_max=4.0)      # bins 0.5 m wide, centres .25..3.75
@@ -45,17 +45,31 @@ def test_anchor_weights_read_the_share_at_the_anchors_depth():
     np.testing.assert_allclose(w, [[1.0, 0.5, 0.0, 0.0]], atol=1e-5)
 
 
+def test_anchor_evidence_tells_hit_hidden_and_free_space_apart():
+    """Pixels certain of 1.25 m: an anchor at 1.25 m is hit, one at 3 m hidden behind the
+    surface, one at 0.5 m free space in front of it, one at 1.0 m half hit, half free."""
+    logits = jnp.full((4, 4, 8), -30.0).at[..., 2].set(30.0)
+    uv = jnp.full((1, 4, 2), 0.5)
+    ev = np.asarray(anchor_evidence(logits, uv, jnp.array([[1.25, 3.0, 0.5, 1.0]]), CFG))
+    np.testing.assert_allclose(ev[0], [[1, 0], [0, 1], [0, 0], [0.5, 0]], atol=1e-5)
+
+
 def test_cell_geometry_agrees_with_the_projection():
     pose = jnp.array([0.25, -0.5, 90.0, 30.0])
-    geo, depth = cell_geometry(CFG, pose, jnp.zeros(2))
+    geo, probe_uv, depth = cell_geometry(CFG, pose, jnp.zeros(2))
     uv, valid = cell_projection(CFG, pose, jnp.zeros(2))
     d = CFG.n_ref
-    assert geo.shape == (CFG.num_cells, GEO_FEATURES + 4 * d) and depth.shape == (CFG.num_cells, d)
+    assert geo.shape == (CFG.num_cells, GEO_FEATURES + 4 * d) and depth.shape == (CFG.num_cells, d + 1)
+    np.testing.assert_allclose(np.asarray(probe_uv[:, :d]), np.asarray(uv), atol=1e-6)
+    # the floor probe lies below the lowest anchor: lower in the image (larger v) when seen
+    floor_seen = np.asarray(valid)[:, 0] & (np.asarray(probe_uv)[:, d, 1] < 1)
+    assert floor_seen.any() and (np.asarray(probe_uv)[floor_seen, d, 1]
+                                 > np.asarray(uv)[floor_seen, 0, 1]).all()
     per = np.asarray(geo[:, GEO_FEATURES:]).reshape(-1, d, 4)
     np.testing.assert_array_equal(per[..., 2] > 0.5, np.asarray(valid))
     inside = np.asarray(valid)
     np.testing.assert_allclose(per[..., :2][inside], np.asarray(uv)[inside] - 0.5, atol=1e-6)
-    assert (np.asarray(depth)[inside] > 0).all()
+    assert (np.asarray(depth)[:, :d][inside] > 0).all()
     # yaw 90 faces +x: the cell 1 m along +x (4 cells) lies 1 m ahead, 0 to the side
     g = CFG.grid_size
     ahead = (g // 2 + 1 + 4) * g + (g // 2 - 2)             # world (1.25, -0.5) = pose + (1, 0)
@@ -71,11 +85,13 @@ def test_switches_keep_params_apart_and_validate():
     assert "geo_fc1" in new["params"]["encoder"]["layer0"]["ome"]
     with pytest.raises(UserError, match="depth_bins"):
         MappingConfig.tiny(depth_weighting=True)
+    with pytest.raises(UserError, match="ome_geometry"):
+        MappingConfig.tiny(depth_bins=4, depth_evidence=True)
 
 
 def test_mapping_step_with_every_switch_reads_the_frame_and_gives_depth_logits():
     cfg = MappingConfig.tiny(shared_query=True, ome_geometry=True, depth_bins=8,
-                             depth_weighting=True)
+                             depth_weighting=True, depth_evidence=True)
     params = mapping.init_params(0, cfg)
     mem = mapping.init_memory(params, cfg)
     frame = jax.random.randint(jax.random.key(0), (32, 32, 3), 0, 255).astype(jnp.uint8)
