@@ -171,6 +171,11 @@ def expert(cfg: EvalConfig, as_json: bool = False) -> int:
     cache.ensure(chosen, E._env(sim), quiet=False)
     summary = E.summarise(E.expert_lines(chosen, cache, specs[0].split))
     base = {**dataclasses.asdict(cfg), "perception": "expert", "language": "oracle"}
+    summary["config"] = base
+    out = cfg.default_out().with_name(f"{specs[0].split}-expert"
+                                      + (f"-n{cfg.episodes}" if cfg.episodes else ""))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
     if as_json:
         for line in E.metric_lines(summary, base):
             print(json.dumps(line))

@@ -41,6 +41,7 @@ class EpisodeVideo:
         grid[targets] = (255, 255, 0)
         c = policy._cell()
         grid[c] = (255, 0, 0)
+        grid = _crop(grid, (top != 255) | policy.nav.visited)
         # rows of the picture run along -z (up = the start's heading), columns along +x
         pic = cv2.resize(np.ascontiguousarray(np.flipud(grid.transpose(1, 0, 2))), (s, s),
                          interpolation=cv2.INTER_NEAREST)
@@ -54,3 +55,15 @@ class EpisodeVideo:
 
     def close(self, line: dict | None = None) -> None:
         self.writer.release()
+
+
+def _crop(grid: np.ndarray, seen: np.ndarray, least: int = 24, margin: int = 3) -> np.ndarray:
+    """The square of the map around what has been seen (at least `least` cells a side)."""
+    if not seen.any():
+        return grid
+    idx = np.argwhere(seen)
+    lo, hi = idx.min(0) - margin, idx.max(0) + margin + 1
+    side = max(least, int((hi - lo).max()))
+    centre = (lo + hi) // 2
+    a = np.clip(centre - side // 2, 0, np.array(grid.shape[:2]) - side)
+    return grid[a[0]:a[0] + side, a[1]:a[1] + side]

@@ -34,9 +34,13 @@ def specs():
 
 
 @pytest.fixture(scope="module")
-def runs():
+def runs(tmp_path_factory):
     oracle = P.load("oracle", CFG)
-    return {b: E.run(specs(), oracle, language="oracle", batch=b, sim_cfg=CFG) for b in (3, 1)}
+    video = tmp_path_factory.mktemp("video")
+    out = {b: E.run(specs(), oracle, language="oracle", batch=b, sim_cfg=CFG,
+                    video_dir=video if b == 1 else None) for b in (3, 1)}
+    out["video"] = video
+    return out
 
 
 def test_the_oracle_agent_solves_every_task_type(runs):
@@ -85,3 +89,14 @@ def test_the_oracle_source_needs_the_world_and_names_are_checked():
     with pytest.raises(ValueError, match="reads the world state"):
         agent.act(frame)
     assert np.asarray(frame.rgb).shape == (64, 64, 3)
+
+
+def test_each_episode_gets_a_video_with_a_frame_per_action(runs):
+    import cv2
+
+    for line in runs[1]:
+        cap = cv2.VideoCapture(str(runs["video"] / f"{E._safe(line['id'])}.mp4"))
+        frames = 0
+        while cap.read()[0]:
+            frames += 1
+        assert frames == len(line["actions"]) and frames > 0

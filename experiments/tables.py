@@ -1,0 +1,141 @@
+"""The agent's tables, generated from `escape evaluate` run summaries (no number typed by hand).
+
+    python experiments/tables.py runs/evaluate/*/summary.json --keep docs/runs --out docs/results.md
+
+Each summary.json (written by `escape evaluate` and `escape evaluate --expert`) gives one row:
+SR / GC / PLWSR / PLWGC / EF per split and instruction mode, the failure analysis, and a bar
+chart of SR per row (PNG, OpenCV) beside the Markdown. `--keep DIR` copies the summaries used
+into DIR (committed), so `python experiments/tables.py docs/runs/*.json --out ...` regenerates
+the same file later.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "escape")
+FAILURES = ("language error", "object not found", "navigation collision",
+            "interaction failure", "other")
+
+
+def row_name(cfg: dict) -> str:
+    name = cfg["perception"]
+    return name + ("" if cfg.get("aep", True) else " w/o AEP")
+
+
+def load(paths) -> list[dict]:
+    rows = []
+    for p in paths:
+        s = json.loads(Path(p).read_text())
+        c = s["config"]
+        rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
+                     "language": c["language"], "name": row_name(c), "summary": s})
+    rank = {n: i for i, n in enumerate(ORDER)}
+    rows.sort(key=lambda r: (r["split"], r["instructions"], rank.get(r["name"], 99)))
+    return rows
+
+
+def metrics_table(rows) -> list[str]:
+    out = ["| split | instructions | agent | language | episodes | SR | GC | PLWSR | PLWGC "
+           "| EF (PLWSR/SR) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        m = r["summary"]["metrics"]["all"]
+        out.append(f"| {r['split']} | {r['instructions']} | {r['name']} | {r['language']} | "
+                   f"{m['n']} | {m['sr']:.3f} | {m['gc']:.3f} | {m['plwsr']:.3f} | "
+                   f"{m['plwgc']:.3f} | {m['ef']:.2f} |")
+    return out
+
+
+def failure_table(rows) -> list[str]:
+    out = ["| split | instructions | agent | SR | " + " | ".join(FAILURES) + " |",
+           "|---|---|---|---|" + "---|" * len(FAILURES)]
+    for r in rows:
+        if r["name"] == "expert":
+            continue
+        s = r["summary"]
+        f = s["failures"]
+        out.append(f"| {r['split']} | {r['instructions']} | {r['name']} | "
+                   f"{s['metrics']['all']['sr']:.3f} | "
+                   + " | ".join(f"{f.get(k, 0.0):.3f}" for k in FAILURES) + " |")
+    return out
+
+
+def by_type_table(rows, split: str, instructions: str) -> list[str]:
+    chosen = [r for r in rows if r["split"] == split and r["instructions"] == instructions]
+    types = sorted({t for r in chosen for t in r["summary"]["metrics"] if t != "all"})
+    out = ["| task type | " + " | ".join(r["name"] for r in chosen) + " |",
+           "|---|" + "---|" * len(chosen)]
+    for t in types:
+        cells = []
+        for r in chosen:
+            m = r["summary"]["metrics"].get(t)
+            cells.append(f"{m['sr']:.2f} ({m['n']})" if m else "-")
+        out.append(f"| {t} | " + " | ".join(cells) + " |")
+    return out
+
+
+def bar_chart(rows, path: Path) -> None:
+    """SR per row as horizontal bars (OpenCV), one colour per split."""
+    h, left, width = 26, 330, 420
+    img = np.full((h * len(rows) + 40, left + width + 70, 3), 255, np.uint8)
+    colours = {}
+    palette = [(70, 130, 180), (220, 120, 60), (90, 170, 90), (150, 90, 170)]
+    for i, r in enumerate(rows):
+        c = colours.setdefault(r["split"], palette[len(colours) % len(palette)])
+        sr = r["summary"]["metrics"]["all"]["sr"]
+        y = 20 + i * h
+        label = f"{r['split']} {r['instructions']} {r['name']}"
+        cv2.putText(img, label, (8, y + 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1,
+                    cv2.LINE_AA)
+        cv2.rectangle(img, (left, y + 3), (left + int(width * sr), y + h - 5), c[::-1], -1)
+        cv2.putText(img, f"{sr:.3f}", (left + int(width * sr) + 6, y + 16),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, "success rate", (left, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1,
+                cv2.LINE_AA)
+    cv2.imwrite(str(path), img)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("summaries", nargs="+")
+    ap.add_argument("--out", default="docs/results.md")
+    ap.add_argument("--keep", default=None, help="copy the summaries used into this folder")
+    a = ap.parse_args()
+    paths = [Path(p) for p in a.summaries]
+    if a.keep:
+        keep = Path(a.keep)
+        keep.mkdir(parents=True, exist_ok=True)
+        kept = []
+        for p in paths:
+            dst = keep / (p.parent.name + ".json" if p.name == "summary.json" else p.name)
+            if p.resolve() != dst.resolve():
+                shutil.copy(p, dst)
+            kept.append(dst)
+        paths = kept
+    rows = load(paths)
+    out = Path(a.out)
+    chart = out.with_name(out.stem + "_sr.png")
+    bar_chart(rows, chart)
+    lines = ["# Agent results", "",
+             "Generated by `python experiments/tables.py " + " ".join(str(p) for p in paths)
+             + f" --out {out}` from the run summaries of `escape evaluate`; the commands are "
+             "in `experiments/agent.sh`. `oracle` and `gt-masks` read the simulator's truth "
+             "(docs/agent.md); `expert` is the full-knowledge planner.", "",
+             "## SR, GC, PLWSR, PLWGC and EF", ""] + metrics_table(rows) + [
+             "", f"![success rates]({chart.name})", "",
+             "## Failure analysis (fraction of episodes)", ""] + failure_table(rows)
+    for split, instr in sorted({(r["split"], r["instructions"]) for r in rows}):
+        lines += ["", f"## SR per task type: {split}, {instr} (episodes)", ""]
+        lines += by_type_table(rows, split, instr)
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out} and {chart} from {len(rows)} summaries")
+
+
+if __name__ == "__main__":
+    main()
