@@ -174,10 +174,21 @@ def _coord_id(entry) -> str | None:
     return key
 
 
+def _planner_coord_ids(trajs: list[dict]) -> list[str]:
+    """The objectIds decoded from the plans' `coordinateReceptacleObjectId` entries."""
+    out = []
+    for t in trajs:
+        for h in t.get("plan", {}).get("high_pddl", []):
+            cid = _coord_id(h.get("planner_action", {}).get("coordinateReceptacleObjectId"))
+            if cid:
+                out.append(cid)
+    return out
+
+
 def fixed_object_ids(trajs: list[dict], openable: dict) -> dict[str, str]:
-    """objectId -> type of every fixed object the trajectories or openable.json name."""
+    """objectId -> type of every fixed object the trajectories or openable.json name (a basin
+    twin of a named basin, `basin_twins`, is not one of them)."""
     found: dict[str, str] = {}
-    coords: list[str] = []
 
     def add(oid):
         if not oid or not isinstance(oid, str) or "|" not in oid:
@@ -194,22 +205,14 @@ def fixed_object_ids(trajs: list[dict], openable: dict) -> dict[str, str]:
             pa = h.get("planner_action", {})
             add(pa.get("objectId"))
             add(pa.get("receptacleObjectId"))
-            cid = _coord_id(pa.get("coordinateReceptacleObjectId"))
-            if cid:
-                coords.append(cid)
         for low in t.get("plan", {}).get("low_actions", []):
             a = low["api_action"]
             add(a.get("objectId"))
             add(a.get("receptacleObjectId"))
     named = dict(found)
-    for cid in coords:
+    for cid in _planner_coord_ids(trajs):
         typ = sizes.id_type(cid)
-        if typ in MOVABLE or typ not in cat.TYPE_ID:
-            continue
-        # A basin's id from the planner's coordinates (their mean) lands up to 0.25 m beside,
-        # and 1 m above, the id the actions name: it is the same basin, and a second one there
-        # would take the puts that its faucet never washes.
-        if typ in cat.BASINS and any(t == typ and _beside(o, cid) for o, t in named.items()):
+        if typ in MOVABLE or typ not in cat.TYPE_ID or _twin_of(cid, named):
             continue
         found.setdefault(cid, typ)
     out: dict[str, str] = {}
@@ -219,10 +222,35 @@ def fixed_object_ids(trajs: list[dict], openable: dict) -> dict[str, str]:
     return out
 
 
-def _beside(a: str, b: str, reach: float = 0.5) -> bool:
-    """Two objectIds within `reach` metres of each other horizontally."""
-    d = sizes.id_pos(a) - sizes.id_pos(b)
-    return bool(np.hypot(d[0], d[2]) < reach)
+def _twin_of(cid: str, named: dict[str, str], reach: float = 0.5) -> str | None:
+    """The named basin that the coordinate-derived basin id `cid` is a twin of: the nearest one
+    of its type within `reach` metres horizontally, else None (and None for any other type).
+
+    A basin's objectId carries its parent Sink's (or Bathtub's) position; the planner's
+    coordinates are the basin's own: in the vendored data up to 0.49 m beside, 0.46 m below to
+    0.95 m above. Both name one basin."""
+    typ = sizes.id_type(cid)
+    if typ not in cat.BASINS:
+        return None
+    p = sizes.id_pos(cid)
+    near = [(float(np.hypot(*(sizes.id_pos(o) - p)[[0, 2]])), o) for o, t in named.items()
+            if t == typ]
+    near = [(d, o) for d, o in near if d < reach]
+    return min(near)[1] if near else None
+
+
+def basin_twins(trajs: list[dict], ids: dict[str, str]) -> dict[str, str]:
+    """Coordinate-derived basin id -> the named basin (of `ids`) it is the same basin as; ids of
+    one place (`same_place`) are one twin."""
+    out: dict[str, str] = {}
+    for cid in sorted(set(_planner_coord_ids(trajs))):
+        if any(sizes.id_type(o) == sizes.id_type(cid) and same_place(o, cid)
+               for o in list(ids) + list(out)):
+            continue                           # a fixture of its own (or one twin already)
+        oid = _twin_of(cid, ids)
+        if oid is not None:
+            out[cid] = oid
+    return out
 
 
 def same_place(a: str, b: str) -> bool:
@@ -479,8 +507,10 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
     floor_y = float(np.median([sizes.floor_height(t) for t in trajs]))
     nav = nav_cells(lay["layout"], trajs)
     ids = fixed_object_ids(trajs, lay["openable"])
-    fixtures, assets = _fit_fixtures(trajs, ids, lay["openable"], nav, floor_y, fit_steps)
-    boxes_seen = _hold_what_lies_on_them(fixtures, trajs, ids, assets, floor_y)
+    twins = basin_twins(trajs, ids)
+    fixtures, assets, twin_boxes = _fit_fixtures(trajs, ids, twins, lay["openable"], nav,
+                                                 floor_y, fit_steps)
+    boxes_seen = _hold_what_lies_on_them(fixtures, trajs, ids, twins, assets, floor_y)
     for f in fixtures:                         # growing may have crept onto the floor cells
         f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
         if f.surf_lo is not None:              # the surface keeps what it has to hold
@@ -488,19 +518,20 @@ def plan_model(floor_plan: str, trajs: list[dict], layouts: str | Path | None = 
             _set_surface(f)
             f.surf_lo[[0, 2]] = np.minimum(s_lo[[0, 2]], f.surf_lo[[0, 2]])
             f.surf_hi[[0, 2]] = np.maximum(s_hi[[0, 2]], f.surf_hi[[0, 2]])
-    _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y)
+    _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y, twin_boxes)
     for f in fixtures:
         if f.type in SHELVED:
             _fit_shelves(f, boxes_seen)
     return _enclose(floor_plan, floor_y, nav, fixtures, assets, boxes_seen, trajs, lay["objects"])
 
 
-def _fit_fixtures(trajs, ids, openable, nav, floor_y, fit_steps):
-    """(fixtures, assets): every fixed objectId's box fitted to the recorded 2D boxes (world
-    frame, from its type's prior), and the movable assets' boxes (own frame) where the fit
-    stays near the type's."""
+def _fit_fixtures(trajs, ids, twins, openable, nav, floor_y, fit_steps):
+    """(fixtures, assets, twin boxes): every fixed objectId's box fitted to the recorded 2D
+    boxes (world frame, from its type's prior), the movable assets' boxes (own frame) where
+    the fit stays near the type's, and per basin with twins (`basin_twins`) the type's box at
+    each twin's position (where the basin's hole in its counter reaches too)."""
     samples = sizes.instance_samples([t for t in trajs if "plan" in t])
-    faces = {oid: _facing(oid, openable, samples, nav) for oid in ids}
+    faces = {oid: _facing(oid, openable, samples, nav) for oid in [*ids, *twins]}
     prior = {}
     for oid, typ in ids.items():
         h, o = sizes.type_prior(typ)
@@ -521,31 +552,46 @@ def _fit_fixtures(trajs, ids, openable, nav, floor_y, fit_steps):
         if np.all((ratio > 0.4) & (ratio < 2.5)) and np.all(np.abs(off - po) < 0.05 + 0.5 * ph.max()):
             assets[k] = (half, off)
 
+    def box(oid, typ):
+        half, off = fits.get(oid, prior[oid])
+        return _box_at_pivot(oid, typ, half, off, [s["cam"] for s in samples if s["key"] == oid],
+                             floor_y)
+
     fixtures: list[Fixture] = []
     for oid, typ in ids.items():
-        half, off = fits.get(oid, prior[oid])
-        off = off.copy()                       # a pivot lies on or near its object
-        off[[0, 2]] = np.clip(off[[0, 2]], -half[[0, 2]] - 0.25, half[[0, 2]] + 0.25)
-        p = sizes.id_pos(oid)
-        if typ in cat.BASINS:
-            off = _onto_pivot(p, off, half, [s["cam"] for s in samples if s["key"] == oid])
-        lo, hi = p + off - half, p + off + half
-        lo[1] = max(lo[1], floor_y)
-        hi[1] = max(hi[1], lo[1] + 0.02)
-        f = Fixture(oid, typ, lo, hi, faces[oid], source="fit" if oid in fitted else "prior")
+        f = Fixture(oid, typ, *box(oid, typ), faces[oid], source="fit" if oid in fitted else "prior")
         f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
         _set_surface(f)
         fixtures.append(f)
-    return fixtures, assets
+    seen_from = defaultdict(list)            # a twin's box: the type's, never fitted
+    for cid, oid in twins.items():
+        h, o = sizes.type_prior(ids[oid])
+        lo, hi = _box_at_pivot(cid, ids[oid], front_to_world(h, faces[cid]), o, [], floor_y)
+        seen_from[oid].append(clear_of_nav(lo, hi, nav, floor_y))
+    return fixtures, assets, dict(seen_from)
 
 
-def _hold_what_lies_on_them(fixtures, trajs, ids, assets, floor_y) -> list:
+def _box_at_pivot(oid, typ, half, off, cams, floor_y) -> tuple[np.ndarray, np.ndarray]:
+    """The world box (lo, hi) of fixture `oid` from its half extents and offset: the pivot
+    lies on or near it (a basin's within its footprint, `_onto_pivot`), on the floor or above."""
+    off = off.copy()
+    off[[0, 2]] = np.clip(off[[0, 2]], -half[[0, 2]] - 0.25, half[[0, 2]] + 0.25)
+    p = sizes.id_pos(oid)
+    if typ in cat.BASINS:
+        off = _onto_pivot(p, off, half, cams)
+    lo, hi = p + off - half, p + off + half
+    lo[1] = max(lo[1], floor_y)
+    hi[1] = max(hi[1], lo[1] + 0.02)
+    return lo, hi
+
+
+def _hold_what_lies_on_them(fixtures, trajs, ids, twins, assets, floor_y) -> list:
     """Every object pose of every episode (returned as boxes) is held by the fixture the
     expert took it from, else by a fixture whose surface holds it, else by the nearest
     compatible one close by; a top surface is then no higher than what rests on it."""
     boxes_seen = []
     for t in trajs:
-        took = _took_from(t, ids)
+        took = _took_from(t, ids, twins)
         for p in t["scene"]["object_poses"]:
             lo, hi = asset_box(assets, p["objectName"], p["position"], p["rotation"]["y"])
             boxes_seen.append((lo, hi))
@@ -574,9 +620,10 @@ def _hold_what_lies_on_them(fixtures, trajs, ids, assets, floor_y) -> list:
     return boxes_seen
 
 
-def _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y) -> None:
+def _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y, twin_boxes=None) -> None:
     """Fixtures give way to the objects that stood in them, to every line of sight from an
-    expert's eye to its target, to basins' holes and to each other (shelves become boards)."""
+    expert's eye to its target, to basins' holes (`twin_boxes` widen a basin's) and to each
+    other (shelves become boards)."""
     for f in fixtures:
         if f.type not in BINS:
             for lo, hi in boxes_seen:
@@ -593,7 +640,7 @@ def _carve_for_what_was_seen(fixtures, boxes_seen, trajs, floor_y) -> None:
                 _clear_sight(f, eye, x["pos"])
                 if f.type in cat.OPENABLE:
                     _sight_through_front(f, eye, x["pos"])
-    _cut_basin_holes(fixtures)
+    _cut_basin_holes(fixtures, twin_boxes)
     vol = lambda b: float(np.prod(b.hi - b.lo))  # noqa: E731
     for f in fixtures:
         if f.type not in BINS:
@@ -624,8 +671,9 @@ def _enclose(floor_plan, floor_y, nav, fixtures, assets, boxes_seen, trajs, obje
     return PlanModel(floor_plan, floor_y, nav, fixtures, walls, float(ceiling_y), extent, assets)
 
 
-def _took_from(traj: dict, ids: dict) -> dict[str, str]:
-    """objectId of a picked object -> the fixture the expert's plan says it was taken from."""
+def _took_from(traj: dict, ids: dict, twins: dict) -> dict[str, str]:
+    """objectId of a picked object -> the fixture the expert's plan says it was taken from
+    (a basin twin's coordinates name its basin)."""
     out = {}
     for h in traj.get("plan", {}).get("high_pddl", []):
         pa = h.get("planner_action", {})
@@ -636,6 +684,7 @@ def _took_from(traj: dict, ids: dict) -> dict[str, str]:
             continue
         typ = sizes.id_type(cid)
         best = [o for o, t in ids.items() if t == typ and same_place(o, cid)]
+        best += [o for c, o in twins.items() if same_place(c, cid)]
         if best:
             out.setdefault(pa.get("objectId"), best[0])
     return out
@@ -808,26 +857,30 @@ def _sight_through_front(f: Fixture, eye: np.ndarray, target: np.ndarray,
             return
 
 
-def _cut_basin_holes(fixtures: list[Fixture]) -> None:
+def _cut_basin_holes(fixtures: list[Fixture], twin_boxes: dict | None = None) -> None:
     """A basin is a hole in every fixture around it that reaches above its floor (a counter),
-    but not in an openable, another basin, or the faucet that hangs over it."""
+    but not in an openable, another basin, or the faucet that hangs over it. A basin with
+    twins (`basin_twins`) also cuts the holes their boxes would: the experts saw it there."""
     for g in fixtures:
         if g.type not in cat.BASINS:
             continue
         for f in fixtures:
             if f is g or f.type in cat.OPENABLE or f.type in cat.BASINS or f.type == "Faucet":
                 continue
-            overlap = np.minimum(f.hi, g.hi) - np.maximum(f.lo, g.lo)
-            if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > g.hi[1] - 0.02:
-                f.holes.append(_hole(f, g))
+            for lo, hi in [(g.lo, g.hi), *(twin_boxes or {}).get(g.object_id, [])]:
+                overlap = np.minimum(f.hi, hi) - np.maximum(f.lo, lo)
+                if overlap[0] > 0 and overlap[2] > 0 and f.hi[1] > hi[1] - 0.02:
+                    f.holes.append(_hole(f, lo, hi))
     for f in fixtures:
         f.holes += _gaps(f.holes)
 
 
-def _hole(f: Fixture, g: Fixture, lip: float = 0.06) -> tuple[np.ndarray, np.ndarray]:
-    """The footprint basin `g` cuts out of counter `f`, reaching f's edge where it would
-    leave a strip thinner than `lip` (a sliver of counter in front of a basin would hide it)."""
-    lo, hi = g.lo.copy(), g.hi.copy()
+def _hole(f: Fixture, lo: np.ndarray, hi: np.ndarray, lip: float = 0.06
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """The footprint a basin's box [lo, hi] cuts out of counter `f`, reaching f's edge where it
+    would leave a strip thinner than `lip` (a sliver of counter in front of a basin would hide
+    it)."""
+    lo, hi = lo.copy(), hi.copy()
     for a in (0, 2):
         if lo[a] - f.lo[a] < lip:
             lo[a] = min(lo[a], f.lo[a] - 0.001)

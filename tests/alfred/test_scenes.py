@@ -111,6 +111,23 @@ def test_coordinate_ids_decode():
     assert scenes._coord_id(["SinkBasin", [-4, -4, 8, 8, 3.6, 3.6]]) == "Sink|-01.00|+00.90|+02.00|SinkBasin"
 
 
+
+def test_a_basin_the_plan_names_by_its_coordinates_is_the_named_basin_beside_it():
+    """The planner's coordinates are the basin's own position, its objectId the sink's: one
+    basin (the nearest named one within 0.5 m), never a second fixture."""
+    coord = lambda x, z: ["SinkBasin", [4 * x, 4 * x, 4 * z, 4 * z, 3.6, 3.6]]  # noqa: E731
+    act = lambda oid: {"api_action": {"action": "PutObject", "receptacleObjectId": oid}}  # noqa: E731
+    plan = {"high_pddl": [{"planner_action": {"coordinateReceptacleObjectId": c}}
+                          for c in (coord(-0.84, 3.09), coord(-0.84, 3.10), coord(3.0, 3.0))],
+            "low_actions": [act("Sink|-00.85|+00.95|+03.14|SinkBasin"),
+                            act("Sink|-01.94|+00.95|+03.14|SinkBasin")]}
+    trajs = [{"plan": plan}]
+    ids = scenes.fixed_object_ids(trajs, {})
+    assert sorted(ids) == ["Sink|+03.00|+00.90|+03.00|SinkBasin", "Sink|-00.85|+00.95|+03.14|SinkBasin",
+                           "Sink|-01.94|+00.95|+03.14|SinkBasin"]
+    assert scenes.basin_twins(trajs, ids) == {
+        "Sink|-00.84|+00.90|+03.09|SinkBasin": "Sink|-00.85|+00.95|+03.14|SinkBasin"}
+
 def test_saved_plans_are_read_by_replay(tmp_path, bedroom):
     from escape_jax.alfred import replay
     trajs, scene, info, cfg = bedroom
@@ -186,7 +203,7 @@ def test_twin_basins_leave_no_sliver_of_counter_between_them():
     basin = lambda z0, z1: scenes.Fixture("Sink|x|SinkBasin", "SinkBasin",  # noqa: E731
                                           np.array([-1.1, 0.5, z0], np.float32),
                                           np.array([-0.5, 0.8, z1], np.float32), front=4)
-    holes = [scenes._hole(counter, basin(3.10, 3.21)), scenes._hole(counter, basin(3.24, 3.36))]
+    holes = [scenes._hole(counter, b.lo, b.hi) for b in (basin(3.10, 3.21), basin(3.24, 3.36))]
     assert holes[0][0][2] == pytest.approx(3.10) and holes[1][1][2] > 3.39   # 3 cm to the edge: cut
     gaps = scenes._gaps(holes)
     assert len(gaps) == 1
