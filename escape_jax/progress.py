@@ -7,11 +7,14 @@ import time
 
 
 class Progress:
-    """`with Progress(total, "label") as p: ... p.update(1, loss=0.3)`."""
+    """`with Progress(total, "label") as p: ... p.update(1, loss=0.3)`.
+
+    `start` counts items done before this run (a resumed job): they fill the bar but not the rate.
+    """
 
     def __init__(self, total: int | None, label: str = "", stream=None, every: float = 0.5,
-                 quiet: bool = False):
-        self.total, self.label, self.n = total, label, 0
+                 quiet: bool = False, start: int = 0):
+        self.total, self.label, self.n, self.start = total, label, start, start
         self.stream = stream or sys.stderr
         self.quiet = quiet
         self.every, self.t0, self.last = every, time.perf_counter(), 0.0
@@ -38,7 +41,7 @@ class Progress:
             return
         self.last = now
         dt = max(now - self.t0, 1e-9)
-        rate = self.n / dt
+        rate = (self.n - self.start) / dt
         if self.total:
             frac = min(self.n / self.total, 1.0)
             bar = "#" * int(24 * frac) + "-" * (24 - int(24 * frac))

@@ -2,6 +2,9 @@
 # The agent's README figures (issue 21): each line's episodes go to runs/evaluate/<config>/,
 # its metric JSON lines to runs/evaluate/<name>.metrics.jsonl. Re-running resumes.
 # Usage: bash experiments/agent.sh [STEP ...]   (default: every step, in order)
+# The full valid_seen run is the oracle's (820 episodes, the issue's speed goal). The other
+# oracle rows take an evenly spaced 200 (SUBSET=0 runs the whole split: about 1 h per 800
+# episodes on the quiet 2-core machine); escape and gt-masks rows take 80.
 set -u
 cd "$(dirname "$0")/.."
 out=runs/evaluate
@@ -12,16 +15,17 @@ run() {   # name, then escape evaluate's arguments
     /usr/bin/time -f "%e s wall" escape evaluate "$@" --json > "$out/$name.metrics.jsonl" \
         || echo "!! $name failed"
 }
+n=${SUBSET:-200}; sub=(); [ "$n" != 0 ] && sub=(--episodes "$n")
 steps=${*:-"expert oracle noaep dev expert_dev goal goal_dev gt escape gt_dev escape_dev"}
 for s in $steps; do
     case $s in
     expert)     run expert-valid_seen --split valid_seen --expert ;;
     expert_dev) run expert-dev_unseen --split dev_unseen --expert ;;
     oracle)     run oracle-valid_seen --split valid_seen --perception oracle --batch 16 --resume ;;
-    noaep)      run oracle-noaep-valid_seen --split valid_seen --perception oracle --no-aep --batch 16 --resume ;;
-    dev)        run oracle-dev_unseen --split dev_unseen --perception oracle --batch 16 --resume ;;
-    goal)       run oracle-goal-valid_seen --split valid_seen --perception oracle --instructions goal --batch 16 --resume ;;
-    goal_dev)   run oracle-goal-dev_unseen --split dev_unseen --perception oracle --instructions goal --batch 16 --resume ;;
+    noaep)      run oracle-noaep-valid_seen --split valid_seen --perception oracle --no-aep "${sub[@]}" --batch 16 --resume ;;
+    dev)        run oracle-dev_unseen --split dev_unseen --perception oracle "${sub[@]}" --batch 16 --resume ;;
+    goal)       run oracle-goal-valid_seen --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
+    goal_dev)   run oracle-goal-dev_unseen --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
     gt)         run gt-masks-valid_seen --split valid_seen --perception gt-masks --episodes 80 --batch 8 --resume ;;
     escape)     run escape-valid_seen --split valid_seen --perception escape --episodes 80 --batch 8 --resume ;;
     gt_dev)     run gt-masks-dev_unseen --split dev_unseen --perception gt-masks --episodes 80 --batch 8 --resume ;;

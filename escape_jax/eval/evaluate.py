@@ -121,8 +121,8 @@ def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool =
     lines = list(done)
     t0 = time.time()
 
-    with Progress(len(chosen), f"evaluate {cfg.perception}", quiet=quiet) as bar:
-        bar.update(len(done))
+    with Progress(len(chosen), f"evaluate {cfg.perception}", quiet=quiet,
+                  start=len(done)) as bar:
 
         def write(line):
             with path.open("a") as f:
