@@ -532,6 +532,29 @@ def _fit_fixtures(trajs, ids, twins, openable, nav, floor_y, fit_steps):
     each twin's position (where the basin's hole in its counter reaches too)."""
     samples = sizes.instance_samples([t for t in trajs if "plan" in t])
     faces = {oid: _facing(oid, openable, samples, nav) for oid in [*ids, *twins]}
+    samples, prior, fits = _fit_to_recorded_boxes(samples, ids, faces, fit_steps)
+    fitted = {s["key"] for s in samples}
+    fixtures: list[Fixture] = []
+    for oid, typ in ids.items():
+        half, off = fits.get(oid, prior[oid])
+        cams = [s["cam"] for s in samples if s["key"] == oid]
+        f = Fixture(oid, typ, *_box_at_pivot(oid, typ, half, off, cams, floor_y), faces[oid],
+                    source="fit" if oid in fitted else "prior")
+        f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
+        _set_surface(f)
+        fixtures.append(f)
+    seen_from = defaultdict(list)            # a twin's box: the type's, never fitted
+    for cid, oid in twins.items():
+        h, o = sizes.type_prior(ids[oid])
+        lo, hi = _box_at_pivot(cid, ids[oid], front_to_world(h, faces[cid]), o, [], floor_y)
+        seen_from[oid].append(clear_of_nav(lo, hi, nav, floor_y))
+    return fixtures, _trusted_assets(fits, prior, ids), dict(seen_from)
+
+
+def _fit_to_recorded_boxes(samples, ids, faces, fit_steps):
+    """(the samples fitted, key -> prior (half, off), key -> fitted (half, off)): one fit of
+    every fixed objectId (world frame, its type's prior turned to its front) and every movable
+    asset (its own frame) that the samples name."""
     prior = {}
     for oid, typ in ids.items():
         h, o = sizes.type_prior(typ)
@@ -542,33 +565,21 @@ def _fit_fixtures(trajs, ids, twins, openable, nav, floor_y, fit_steps):
     samples = [s for s in samples if s["key"] in prior]
     weight = {k: 1.0 for k in prior}
     fits = sizes.fit_boxes(samples, sorted(prior), prior, steps=fit_steps, prior_weight=weight)
-    fitted = {s["key"] for s in samples}
+    return samples, prior, fits
+
+
+def _trusted_assets(fits, prior, ids) -> dict:
+    """The movable assets' fits that stay near their type's size and offset (others are not
+    trusted: the type's box is used)."""
     assets = {}
-    for k, (half, off) in fits.items():      # an asset fit far from its type is not trusted
+    for k, (half, off) in fits.items():
         if k in ids:
             continue
         ph, po = prior[k]
         ratio = half / np.maximum(ph, 1e-3)
         if np.all((ratio > 0.4) & (ratio < 2.5)) and np.all(np.abs(off - po) < 0.05 + 0.5 * ph.max()):
             assets[k] = (half, off)
-
-    def box(oid, typ):
-        half, off = fits.get(oid, prior[oid])
-        return _box_at_pivot(oid, typ, half, off, [s["cam"] for s in samples if s["key"] == oid],
-                             floor_y)
-
-    fixtures: list[Fixture] = []
-    for oid, typ in ids.items():
-        f = Fixture(oid, typ, *box(oid, typ), faces[oid], source="fit" if oid in fitted else "prior")
-        f.lo, f.hi = clear_of_nav(f.lo, f.hi, nav, floor_y)
-        _set_surface(f)
-        fixtures.append(f)
-    seen_from = defaultdict(list)            # a twin's box: the type's, never fitted
-    for cid, oid in twins.items():
-        h, o = sizes.type_prior(ids[oid])
-        lo, hi = _box_at_pivot(cid, ids[oid], front_to_world(h, faces[cid]), o, [], floor_y)
-        seen_from[oid].append(clear_of_nav(lo, hi, nav, floor_y))
-    return fixtures, assets, dict(seen_from)
+    return assets
 
 
 def _box_at_pivot(oid, typ, half, off, cams, floor_y) -> tuple[np.ndarray, np.ndarray]:
@@ -723,10 +734,22 @@ def _clear_sight(f: Fixture, eye: np.ndarray, target: np.ndarray, stop: float = 
     for hlo, hhi in f.holes:
         if np.all(target[[0, 2]] > hlo[[0, 2]]) and np.all(target[[0, 2]] < hhi[[0, 2]]):
             return
+    seg = _inside_part(f, eye, target, stop)
+    if seg is None:
+        return
+    best = _least_cut(f, seg)
+    if best is not None and best[0] <= max_loss:
+        f.lo, f.hi = best[1], best[2]
+        _set_surface_keep(f)
+
+
+def _inside_part(f: Fixture, eye: np.ndarray, target: np.ndarray, stop: float):
+    """f32[9,3]: points along the part of the segment from `eye` to `stop` metres short of
+    `target` that lies inside `f`, or None where none does."""
     d = target - eye
     length = float(np.linalg.norm(d))
     if length <= stop:
-        return
+        return None
     t_end = 1.0 - stop / length
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / np.where(np.abs(d) < 1e-9, 1e-9, d)
@@ -735,8 +758,13 @@ def _clear_sight(f: Fixture, eye: np.ndarray, target: np.ndarray, stop: float = 
     far = float(np.min(np.maximum(t0, t1)))
     near, far = max(near, 0.0), min(far, t_end)
     if near >= far:
-        return
-    seg = eye[None] + d[None] * np.linspace(near, far, 9)[:, None]
+        return None
+    return eye[None] + d[None] * np.linspace(near, far, 9)[:, None]
+
+
+def _least_cut(f: Fixture, seg: np.ndarray):
+    """(share of f's volume lost, lo, hi): f cut back on the one face that clears every point
+    of `seg` losing least, or None where each cut leaves less than 2 cm."""
     vol = float(np.prod(f.hi - f.lo))
     best = None
     for ax in range(3):
@@ -751,9 +779,7 @@ def _clear_sight(f: Fixture, eye: np.ndarray, target: np.ndarray, stop: float = 
             loss = 1.0 - float(np.prod(hi - lo)) / vol
             if best is None or loss < best[0]:
                 best = (loss, lo, hi)
-    if best is not None and best[0] <= max_loss:
-        f.lo, f.hi = best[1], best[2]
-        _set_surface_keep(f)
+    return best
 
 
 def _carve_fixture(f: Fixture, g: Fixture, floor_y: float, share: float = 0.4) -> None:
@@ -951,38 +977,49 @@ def _place_missing(fixtures, types, trajs, region, nav, floor_y, name) -> None:
     for typ in types:
         if typ in have or typ in moved or typ not in cat.TYPE_ID or typ in MOVABLE:
             continue
-        if typ in ("Sink", "Bathtub") and any(f.type == typ + "Basin" for f in fixtures):
-            basin = next(f for f in fixtures if f.type == typ + "Basin")
-            lo, hi = basin.lo.copy(), basin.hi.copy()      # the bowl under its basin
-            hi[1] = lo[1]
-            lo[1] = max(lo[1] - 0.05, floor_y)
-            if hi[1] - lo[1] < 0.01:
-                hi[1] = lo[1] + 0.01
-            f = Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, basin.front, source="placed")
-            fixtures.append(f)
+        basin = next((f for f in fixtures if f.type == typ + "Basin"), None) if typ in (
+            "Sink", "Bathtub") else None
+        if basin is not None:
+            fixtures.append(_bowl_under(basin, typ, floor_y))
             continue
         half, bottom, on_wall = PLACED.get(typ, (tuple(sizes.type_prior(typ)[0]), 0.0, False))
         pool = edge if on_wall or not free else free
-        if not pool:
-            continue
-        gx, gz = pool[int(rng.integers(len(pool)))]
-        c = np.array([gx * CELL, 0.0, gz * CELL], np.float32)
-        out = [(dx, dz) for dx, dz in ((1, 0), (-1, 0), (0, 1), (0, -1)) if (gx + dx, gz + dz) not in region]
-        face = 4
-        if out:
-            dx, dz = out[0]
-            face = {(1, 0): 0, (-1, 0): 1, (0, 1): 4, (0, -1): 5}[(dx, dz)]
-            if on_wall:
-                c[0] += dx * (CELL / 2 - half[2])
-                c[2] += dz * (CELL / 2 - half[2])
-        h = front_to_world(np.asarray(half, np.float32), face)
-        h[[0, 2]] = np.minimum(h[[0, 2]], [0.6, 0.6]) if not on_wall else h[[0, 2]]
-        lo = np.array([c[0] - h[0], floor_y + bottom, c[2] - h[2]], np.float32)
-        hi = np.array([c[0] + h[0], floor_y + bottom + 2 * h[1], c[2] + h[2]], np.float32)
-        lo, hi = clear_of_nav(lo, hi, nav, floor_y)
-        f = Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, face, source="placed")
-        _set_surface(f)
-        fixtures.append(f)
+        if pool:
+            cell = pool[int(rng.integers(len(pool)))]
+            fixtures.append(_placed_at(typ, cell, half, bottom, on_wall, region, nav, floor_y))
+
+
+def _bowl_under(basin: Fixture, typ: str, floor_y: float) -> Fixture:
+    """A Sink or Bathtub the data never locates: a thin bowl under its basin."""
+    lo, hi = basin.lo.copy(), basin.hi.copy()
+    hi[1] = lo[1]
+    lo[1] = max(lo[1] - 0.05, floor_y)
+    if hi[1] - lo[1] < 0.01:
+        hi[1] = lo[1] + 0.01
+    return Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, basin.front, source="placed")
+
+
+def _placed_at(typ, cell, half, bottom, on_wall, region, nav, floor_y) -> Fixture:
+    """A fixture of the hand table's size on free cell `cell`, facing into the room from the
+    region's edge (against the wall there when it hangs on one), clear of the nav cells."""
+    gx, gz = cell
+    c = np.array([gx * CELL, 0.0, gz * CELL], np.float32)
+    out = [(dx, dz) for dx, dz in ((1, 0), (-1, 0), (0, 1), (0, -1)) if (gx + dx, gz + dz) not in region]
+    face = 4
+    if out:
+        dx, dz = out[0]
+        face = {(1, 0): 0, (-1, 0): 1, (0, 1): 4, (0, -1): 5}[(dx, dz)]
+        if on_wall:
+            c[0] += dx * (CELL / 2 - half[2])
+            c[2] += dz * (CELL / 2 - half[2])
+    h = front_to_world(np.asarray(half, np.float32), face)
+    h[[0, 2]] = np.minimum(h[[0, 2]], [0.6, 0.6]) if not on_wall else h[[0, 2]]
+    lo = np.array([c[0] - h[0], floor_y + bottom, c[2] - h[2]], np.float32)
+    hi = np.array([c[0] + h[0], floor_y + bottom + 2 * h[1], c[2] + h[2]], np.float32)
+    lo, hi = clear_of_nav(lo, hi, nav, floor_y)
+    f = Fixture(sizes.pose_key(typ, (lo + hi) / 2), typ, lo, hi, face, source="placed")
+    _set_surface(f)
+    return f
 
 
 def _seed(name: str) -> int:
@@ -1026,21 +1063,7 @@ def add_plan(sb: SceneBuilder, plan: PlanModel) -> dict[str, int]:
         wall = sb.add_object("Wall", wlo, whi, object_id="Wall")
         for a, b in plan.walls:
             sb.add_box(wall, a, b)
-    index = {}
-    for f in plan.fixtures:
-        if f.type in cat.OPENABLE:
-            i = add_openable(sb, f.type, f.lo, f.hi, f.front, object_id=f.object_id)
-            sb.objs[i].shelves = tuple(f.shelves)
-            if f.surf_lo is not None:
-                sb.objs[i].surf_lo, sb.objs[i].surf_hi = f.surf_lo.copy(), f.surf_hi.copy()
-        elif f.type in BINS:
-            i = add_bin(sb, f)
-        else:
-            surface = None if f.surf_lo is None else (f.surf_lo, f.surf_hi)
-            i = sb.add_object(f.type, f.lo, f.hi, object_id=f.object_id, surface=surface)
-            for lo, hi in f.boxes():
-                sb.add_box(i, lo, hi)
-        index[f.object_id] = i
+    index = {f.object_id: _add_fixture(sb, f) for f in plan.fixtures}
     basins = [(i, f) for f in plan.fixtures for i in [index[f.object_id]]
               if f.type in cat.BASINS]
     for f in plan.fixtures:
@@ -1049,6 +1072,24 @@ def add_plan(sb: SceneBuilder, plan: PlanModel) -> dict[str, int]:
             j = min(basins, key=lambda b: _footprint_distance(p, b[1]))[0]
             sb.link_basin(index[f.object_id], j)
     return index
+
+
+def _add_fixture(sb: SceneBuilder, f: Fixture) -> int:
+    """One fixture as the builder's object: an openable (with its shelves), an open bin, or
+    solid boxes (its box less its holes)."""
+    if f.type in cat.OPENABLE:
+        i = add_openable(sb, f.type, f.lo, f.hi, f.front, object_id=f.object_id)
+        sb.objs[i].shelves = tuple(f.shelves)
+        if f.surf_lo is not None:
+            sb.objs[i].surf_lo, sb.objs[i].surf_hi = f.surf_lo.copy(), f.surf_hi.copy()
+        return i
+    if f.type in BINS:
+        return add_bin(sb, f)
+    surface = None if f.surf_lo is None else (f.surf_lo, f.surf_hi)
+    i = sb.add_object(f.type, f.lo, f.hi, object_id=f.object_id, surface=surface)
+    for lo, hi in f.boxes():
+        sb.add_box(i, lo, hi)
+    return i
 
 
 def _footprint_distance(p: np.ndarray, f: Fixture) -> tuple[float, float]:

@@ -2,16 +2,10 @@
 
 It reads everything (state, scene, true instance masks) and acts closed-loop through the `Env`:
 each subgoal navigates (BFS over poses, `nav.py`) to the cheapest pose from which its targets
-are in view, found by geometry and confirmed with a render (`poses.py`), then
-issues ALFRED's interaction sequence for that subgoal with the target's true mask:
-  pickup           [Open container] Pickup [Close container]
-  put              [Open receptacle] Put [Close receptacle]
-  HeatObject       Open Microwave, Put, Close, ToggleOn, ToggleOff, Open, Pickup, Close
-  CoolObject       Open Fridge, Put, Close, Open, Pickup, Close
-  CleanObject      Put in SinkBasin, Faucet ToggleOn, ToggleOff, Pickup
-  SliceObject      pick up a knife, Slice, put the knife down, pick up a slice
-  look             pick up the object, go to the lamp, ToggleOn
-Instances are chosen greedily by estimated path cost. Same state in, same actions out.
+are in view, found by geometry and confirmed with a render (`poses.py`), then issues ALFRED's
+interaction sequence for that subgoal with the target's true mask (`subgoals.py`, which also
+chains the subgoals of each task type). Instances are chosen greedily by estimated path cost.
+Same state in, same actions out.
 """
 
 from __future__ import annotations
@@ -23,6 +17,7 @@ import numpy as np
 from escape_jax import categories as cat
 from escape_jax.expert import nav as navlib
 from escape_jax.expert.poses import ExpertError, PoseSearch
+from escape_jax.expert.subgoals import TASKS, Subgoals
 from escape_jax.sim.viewpoints import horizons
 
 _TB = cat.type_tables()
@@ -85,9 +80,9 @@ def as_goal(task) -> Goal:
                 bool(task.sliced))
 
 
-class _Expert(PoseSearch):
-    """One solve: the state it acts on, what it did, and ALFRED's subgoal sequences; where it
-    stands comes from `PoseSearch`."""
+class _Expert(Subgoals, PoseSearch):
+    """One solve: the state it acts on and what it did; ALFRED's subgoal sequences come from
+    `Subgoals`, where it stands from `PoseSearch`."""
 
     def __init__(self, env, state, frame=None, reach=REACH, walk_horizon=WALK_HORIZON,
                  centre_weight=CENTRE_WEIGHT, prefer=frozenset(), near_weight=NEAR_WEIGHT):
@@ -196,169 +191,6 @@ class _Expert(PoseSearch):
         if self.visible_px(self.frame, o) == 0 or not self.near(self.state, o):
             self.goto([(o, self.state)])
 
-    # -- subgoals ------------------------------------------------------------------------------
-    def pickup_reqs(self, o):
-        c = self.closed_ancestor(o)
-        return [(c, self.state), (o, self.with_open(c))] if c >= 0 else [(o, self.state)]
-
-    def put_reqs(self, r):
-        c = self.closed_ancestor(r)          # a mug inside a closed cabinet
-        if c >= 0:
-            return [(c, self.state), (r, self.with_open(c))]
-        if _TB["openable"][self.types[r]] and not bool(self.arr("obj_open")[r]):
-            return [(r, self.state), (r, self.with_open(r))]
-        return [(r, self.state)]
-
-    def open_reqs(self, r):
-        return [(r, self.state), (r, self.with_open(r))]
-
-    def pickup(self, o, found=None):
-        c = self.closed_ancestor(o)
-        self.go(found or self.find_pose(self.pickup_reqs(o)))
-        if c >= 0:
-            self.step("OpenObject", c)
-            self.ensure_visible(o)
-            self.step("PickupObject", o)
-            self.ensure_visible(c)
-            self.step("CloseObject", c)
-        else:
-            self.step("PickupObject", o)
-
-    def put(self, r, found=None):
-        closed = bool(_TB["openable"][self.types[r]]) and not bool(self.arr("obj_open")[r])
-        c = self.closed_ancestor(r)
-        self.go(found or self.find_pose(self.put_reqs(r)))
-        if c >= 0:
-            self.step("OpenObject", c)
-            self.ensure_visible(r)
-            if closed:
-                self.step("OpenObject", r)
-                self.ensure_visible(r)
-            self.step("PutObject", r)
-            if closed:
-                self.step("CloseObject", r)
-            self.ensure_visible(c)
-            self.step("CloseObject", c)
-        elif closed:
-            self.step("OpenObject", r)
-            self.ensure_visible(r)
-            self.step("PutObject", r)
-            self.ensure_visible(r)
-            self.step("CloseObject", r)
-        else:
-            self.step("PutObject", r)
-
-    def heat(self, o):
-        m, found = self.choose(self.instances("Microwave"), self.open_reqs)
-        self.go(found)
-        if not bool(self.arr("obj_open")[m]):
-            self.step("OpenObject", m)
-        self.ensure_visible(m)
-        self.step("PutObject", m)
-        self.step("CloseObject", m)
-        if bool(self.arr("obj_on")[m]):
-            self.step("ToggleObjectOff", m)
-        self.step("ToggleObjectOn", m)
-        self.step("ToggleObjectOff", m)
-        self.step("OpenObject", m)
-        self.ensure_visible(o)
-        self.step("PickupObject", o)
-        self.ensure_visible(m)
-        self.step("CloseObject", m)
-
-    def cool(self, o):
-        f, found = self.choose(self.instances("Fridge"), self.open_reqs)
-        self.go(found)
-        if not bool(self.arr("obj_open")[f]):
-            self.step("OpenObject", f)
-        self.ensure_visible(f)
-        self.step("PutObject", f)
-        self.step("CloseObject", f)
-        self.step("OpenObject", f)
-        self.ensure_visible(o)
-        self.step("PickupObject", o)
-        self.ensure_visible(f)
-        self.step("CloseObject", f)
-
-    def clean(self, o):
-        faucets = [f for f in self.instances("Faucet") if self.basin_of[f] >= 0]
-        sinks = [f for f in faucets if cat.SIM_TYPES[self.types[self.basin_of[f]]] == "SinkBasin"]
-        f, found = self.choose(sinks or faucets, lambda f: [(int(self.basin_of[f]), self.state),
-                                                            (f, self.state)])
-        b = int(self.basin_of[f])
-        self.go(found)
-        self.step("PutObject", b)
-        self.ensure_visible(f)
-        if bool(self.arr("obj_on")[f]):
-            self.step("ToggleObjectOff", f)
-        self.step("ToggleObjectOn", f)
-        self.step("ToggleObjectOff", f)
-        self.ensure_visible(o)
-        self.step("PickupObject", o)
-
-    def slice_and_pick(self, wholes):
-        """Pick a knife, slice one of `wholes`, put the knife down, pick up a slice; returns it."""
-        k, found = self.choose(self.instances("Knife") + self.instances("ButterKnife"),
-                               self.pickup_reqs)
-        self.pickup(k, found)
-        whole, found = self.choose(wholes, self.pickup_reqs)
-        c = self.closed_ancestor(whole)
-        self.go(found)
-        if c >= 0:
-            self.step("OpenObject", c)
-            self.ensure_visible(whole)
-        self.step("SliceObject", whole)
-        self.put(*self._knife_spot(k))
-        slices = [int(s) for s in np.flatnonzero(self.slice_of == whole)
-                  if bool(self.arr("obj_active")[s])]
-        px = [self.visible_px(self.frame, s) for s in slices]
-        if max(px, default=0) > 0 and self.near(self.state, slices[int(np.argmax(px))]):
-            piece = slices[int(np.argmax(px))]
-            self.step("PickupObject", piece)
-        else:
-            piece, found = self.choose(slices, self.pickup_reqs)
-            self.pickup(piece, found)
-        if c >= 0 and bool(self.arr("obj_open")[c]):    # an open door would block later views
-            self.ensure_visible(c)
-            self.step("CloseObject", c)
-        return piece
-
-    def _knife_spot(self, knife):
-        """A receptacle to leave the knife on: one in view if possible, else the nearest."""
-        kt = self.types[knife]
-        ok = [int(i) for i in np.flatnonzero(_TB["can_contain"][self.types, kt]
-                                             & self.arr("obj_active"))
-              if not _TB["pickupable"][self.types[i]]
-              and (not _TB["openable"][self.types[i]] or bool(self.arr("obj_open")[i]))]
-        if not ok:
-            raise ExpertError("nowhere to put the knife down")
-        seen = [r for r in ok if self.visible_px(self.frame, r) > 0 and self.near(self.state, r)]
-        if seen:
-            return max(seen, key=lambda r: self.visible_px(self.frame, r)), None
-        return self.choose(ok, self.put_reqs)
-
-    def target(self, g: Goal, exclude=()):
-        """Pick up (slicing first if needed) one instance of the task's object; return it."""
-        if g.sliced:
-            wholes = [o for o in self.instances(g.base_type) if not self.arr("obj_sliced")[o]]
-            ready = [o for o in self.instances(g.object_type) if o not in exclude]
-            if ready and not wholes:
-                o, found = self.choose(ready, self.pickup_reqs)
-                self.pickup(o, found)
-                return o
-            return self.slice_and_pick(wholes)
-        o, found = self.choose([o for o in self.instances(g.object_type) if o not in exclude],
-                               self.pickup_reqs)
-        self.pickup(o, found)
-        return o
-
-    def parent_for(self, g: Goal, kind=None):
-        """(receptacle, found pose) of the task's parent type that accepts type `kind`."""
-        cands = self.instances(g.parent_type)
-        if kind is not None:
-            cands = [r for r in cands if _TB["can_contain"][self.types[r], kind]]
-        return self.choose(cands, self.put_reqs)
-
 
 def solve(state, info, task, env, frame=None, *, reach: float = REACH,
           walk_horizon: int | None = WALK_HORIZON, centre_weight: float = CENTRE_WEIGHT,
@@ -373,56 +205,31 @@ def solve(state, info, task, env, frame=None, *, reach: float = REACH,
     how much a pose near the target beats a short route to it. `prefer`: object slots to
     use when they serve (e.g. the instances ALFRED's own expert used, `run.alfred_instances`),
     before the cheapest other instance."""
-    from escape_jax.sim.tasks import goal_conditions, visible_objects
-
     g = as_goal(task)
     ex = _Expert(env, state, frame, reach, walk_horizon, centre_weight, prefer, near_weight)
     error = ""
     try:
-        t = g.task_type
-        held = int(ex.arr("held"))
-        if held >= 0:
+        if int(ex.arr("held")) >= 0:
             raise ExpertError("the expert starts with an empty hand")
-        if t == "look_at_obj_in_light":
-            ex.target(g)
-            lamp, found = ex.choose(ex.instances(g.toggle_type), lambda o: [(o, ex.state)])
-            ex.go(found)
-            if not bool(ex.arr("obj_on")[lamp]):
-                ex.step("ToggleObjectOn", lamp)
-        elif t == "pick_two_obj_and_place":
-            first = ex.target(g)
-            r, found = ex.parent_for(g, ex.types[first])
-            ex.put(r, found)
-            ex.target(g, exclude=(first,))
-            ex.put(r)
-        elif t == "pick_and_place_with_movable_recep":
-            o = ex.target(g)
-            m, found = ex.choose([m for m in ex.instances(g.mrecep_type)
-                                  if _TB["can_contain"][ex.types[m], ex.types[o]]], ex.put_reqs)
-            ex.put(m, found)
-            ex.pickup(m)
-            ex.put(*ex.parent_for(g, ex.types[m]))
-        else:
-            o = ex.target(g)
-            if t == "pick_heat_then_place_in_recep":
-                ex.heat(o)
-            elif t == "pick_cool_then_place_in_recep":
-                ex.cool(o)
-            elif t == "pick_clean_then_place_in_recep":
-                ex.clean(o)
-            ex.put(*ex.parent_for(g, ex.types[o]))
+        TASKS.get(g.task_type, TASKS["pick_and_place_simple"])(ex, g)
     except ExpertError as e:
         error = str(e)
+    s, ts = _goal_reached(ex, task, g)
+    return ExpertResult(ex.actions, ex.state, s == ts, (s, ts), ex.failures, error,
+                        tuple(ex.targets))
+
+
+def _goal_reached(ex, task, g: Goal) -> tuple[int, int]:
+    """(satisfied, total) goal conditions of the task in the expert's last state and frame."""
+    from escape_jax.sim.tasks import goal_conditions, task_from_pddl, visible_objects
+
     task_pt = task.to_task() if hasattr(task, "to_task") else (
         task if not isinstance(task, Goal) else None)
     if task_pt is None:
-        from escape_jax.sim.tasks import task_from_pddl
         task_pt = task_from_pddl(g.task_type, {
             "object_target": g.base_type, "parent_target": g.parent_type,
             "mrecep_target": g.mrecep_type, "toggle_target": g.toggle_type,
             "object_sliced": g.sliced})
     vis = visible_objects(ex.state, ex.frame.instance, ex.cfg)
     s, ts = goal_conditions(ex.state, task_pt, vis)
-    s, ts = int(s), int(ts)
-    return ExpertResult(ex.actions, ex.state, s == ts, (s, ts), ex.failures, error,
-                        tuple(ex.targets))
+    return int(s), int(ts)
