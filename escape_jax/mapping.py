@@ -39,6 +39,7 @@ class Memory:
     origin: jax.Array            # f32[2] world (x, z) of cell (G//2, G//2)'s centre
     t: jax.Array                 # i32[]  frames seen
     cfg: MappingConfig = struct.field(pytree_node=False)
+    evidence: jax.Array | None = None   # f32[G, G, 87] lifted class evidence so far (`lift`)
 
 
 @struct.dataclass
@@ -66,7 +67,7 @@ def _dummy_inputs(cfg: MappingConfig):
     uv, valid = cell_projection(cfg, jnp.zeros(4), jnp.zeros(2))
     geometry = cell_geometry(cfg, jnp.zeros(4), jnp.zeros(2))
     return (jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n),
-            *geometry)
+            *geometry, jnp.zeros((n, cfg.num_classes)))
 
 
 def init_params(seed: int, cfg: MappingConfig) -> Params:
@@ -94,8 +95,10 @@ def init_memory(params: Params, cfg: MappingConfig, origin=(0.0, 0.0)) -> Memory
     """M_{-1} of a new episode centred on world (x, z) `origin`: the learned memory queries."""
     feats = EpisodicSpatialMemory(cfg).apply(params, method=EpisodicSpatialMemory.initial_memory)
     g = cfg.grid_size
+    evidence = jnp.zeros((g, g, cfg.num_classes)) if cfg.lift else None
     return Memory(features=feats.reshape(g, g, cfg.embed_dim),
-                  origin=jnp.asarray(origin, jnp.float32).reshape(2), t=jnp.int32(0), cfg=cfg)
+                  origin=jnp.asarray(origin, jnp.float32).reshape(2), t=jnp.int32(0), cfg=cfg,
+                  evidence=evidence)
 
 
 def _check_obs(memory: Memory, obs: Observation):
@@ -121,14 +124,16 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
     uv, valid = cell_projection(cfg, pose, memory.origin)
     dist = camera_distance(cfg, pose, memory.origin)
     geometry = (None, None, None)
-    if cfg.ome_geometry or cfg.depth_weighting or cfg.depth_evidence:
+    if cfg.ome_geometry or cfg.depth_weighting or cfg.depth_evidence or cfg.lift:
         geometry = cell_geometry(cfg, pose, memory.origin)
     prev = memory.features.reshape(g * g, cfg.embed_dim)
+    prev_evidence = None if memory.evidence is None else memory.evidence.reshape(g * g, -1)
     rngs = None if rng is None else {"dropout": rng}
-    mem, logits, feat2d, hit, depth = EpisodicSpatialMemory(cfg).apply(
-        params, x, uv, valid, prev, dist, rng is None, *geometry, rngs=rngs,
+    mem, logits, feat2d, hit, depth, evidence = EpisodicSpatialMemory(cfg).apply(
+        params, x, uv, valid, prev, dist, rng is None, *geometry, prev_evidence, rngs=rngs,
         method=EpisodicSpatialMemory.step)
-    new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1)
+    new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1,
+                         evidence=None if evidence is None else evidence.reshape(g, g, -1))
     out = MappingOutputs(map_logits=logits.reshape(g, g, -1), feat2d=feat2d,
                          visible=hit.reshape(g, g), depth_logits=depth)
     return new, out

@@ -44,6 +44,9 @@ VARIANTS = {
     "evidence": ({"ome_geometry": True, "depth_bins": 16, "depth_evidence": True}, {}),
     "evidence_lss": ({"ome_geometry": True, "depth_bins": 16, "depth_evidence": True,
                       "depth_weighting": True}, {}),
+    "lift": ({"depth_bins": 16, "class_embed": True, "lift": True}, {}),
+    "lift_all": ({"shared_query": True, "ome_geometry": True, "depth_bins": 16,
+                  "class_embed": True, "lift": True}, {"rotate": True}),
     "all": ({"shared_query": True, "ome_geometry": True, "depth_bins": 16,
              "depth_weighting": True, "depth_evidence": True}, {"rotate": True}),
 }

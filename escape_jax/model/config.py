@@ -76,6 +76,11 @@ class MappingConfig:
     depth_evidence: bool = False   # OME's geometry also gets, per anchor, the predicted shares
                                    # of its pixel at and nearer than its depth (hit / hidden /
                                    # free space; needs depth_bins and ome_geometry)
+    lift: bool = False             # the map also reads lifted class evidence: each cell's probes
+                                   # (anchors + floor point) see the class masks where the
+                                   # predicted depth puts the pixel at the probe, kept as a
+                                   # running maximum in the memory (model/lift.py; needs
+                                   # depth_bins and class_embed)
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -105,6 +110,10 @@ class MappingConfig:
                                    and not self.depth_bins):
             raise UserError(f"depth_weighting and depth_evidence need depth_bins > 0 (got "
                              f"depth_bins={self.depth_bins})")
+        if self.lift and not (self.depth_bins and self.class_embed and not self.static_queries):
+            raise UserError("lift reads the class vectors' masks where the depth head puts "
+                            "each pixel: needs depth_bins > 0 and class_embed=True (not "
+                            "static_queries)")
         if self.depth_evidence and not self.ome_geometry:
             raise UserError("depth_evidence reaches OME through its geometry: needs "
                              "ome_geometry=True")

@@ -19,6 +19,7 @@ from escape_jax.model.depth import anchor_evidence
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
 from escape_jax.model.heads import DepthHead, MapHead, PixelHead
+from escape_jax.model.lift import LiftReadout, cell_evidence
 from escape_jax.model.ome import select_cells
 
 
@@ -102,6 +103,8 @@ class EpisodicSpatialMemory(nn.Module):
         if cfg.depth_bins:
             self.depth_head = DepthHead(cfg)
         self.grounder = Grounding(cfg)
+        if cfg.lift:
+            self.lift_readout = LiftReadout(cfg)
 
     def initial_memory(self):
         """f32[N, C]: M_{-1}, the learned memory queries (what MRU reads before any frame);
@@ -109,15 +112,16 @@ class EpisodicSpatialMemory(nn.Module):
         return jnp.broadcast_to(self.queries, (self.cfg.num_cells, self.cfg.embed_dim))
 
     def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True, geo=None,
-             probe_uv=None, probe_depth=None):
+             probe_uv=None, probe_depth=None, prev_evidence=None):
         """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C];
         dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo, probe_uv
         and probe_depth from `cell_geometry` (needed with `ome_geometry` / `depth_weighting`
-        / `depth_evidence`; the evidence and the floor point's in-view flag join the
-        geometry here).
+        / `depth_evidence` / `lift`; the evidence and the floor point's in-view flag join
+        the geometry here); prev_evidence f32[N, 87] the lifted evidence so far (`lift`).
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N],
-        depth logits f32[h, w, bins] or None without a depth head).
+        depth logits f32[h, w, bins] or None without a depth head, evidence f32[N, 87] or
+        None without `lift`).
         """
         cfg = self.cfg
         # conv stacks get a batch axis of 1: flax GroupNorm treats axis 0 as the batch
@@ -129,18 +133,25 @@ class EpisodicSpatialMemory(nn.Module):
         sel = None
         if cfg.ome_slots < cfg.num_cells:
             sel = select_cells(hit, dist, cfg.ome_slots)
-        anchor_w = None
-        if cfg.depth_weighting or cfg.depth_evidence:
-            evidence = anchor_evidence(depth, probe_uv, probe_depth, cfg)     # N, D + 1, 2
-            anchor_w = evidence[:, :-1, 0] if cfg.depth_weighting else None
+        anchor_w, evidence = None, None
+        if cfg.depth_weighting or cfg.depth_evidence or cfg.lift:
+            shares = anchor_evidence(depth, probe_uv, probe_depth, cfg)       # N, D + 1, 2
+            anchor_w = shares[:, :-1, 0] if cfg.depth_weighting else None
             if cfg.depth_evidence:
                 floor_seen = (probe_depth[:, -1] > geometry.EPS) & jnp.all(
                     (probe_uv[:, -1] > 0) & (probe_uv[:, -1] < 1), -1)
-                geo = jnp.concatenate([geo, evidence.reshape(evidence.shape[0], -1),
+                geo = jnp.concatenate([geo, shares.reshape(shares.shape[0], -1),
                                        floor_seen[:, None].astype(geo.dtype)], -1)
+            if cfg.lift:
+                now = cell_evidence(self.grounder.class_logits(feat2d), shares[..., 0],
+                                    probe_uv, cfg)
+                evidence = jnp.maximum(prev_evidence, now)
         mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
                            geo if cfg.ome_geometry else None, anchor_w)
-        return mem, self.map_head(mem), feat2d, hit, depth
+        logits = self.map_head(mem)
+        if cfg.lift:
+            logits = logits + self.lift_readout(evidence)
+        return mem, logits, feat2d, hit, depth, evidence
 
     def pixels(self, x):
         """f32[h, w, D]: the 2D object features of a normalised frame alone (no memory), for
@@ -156,7 +167,7 @@ class EpisodicSpatialMemory(nn.Module):
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)
 
-    def init_all(self, x, uv, valid, prev, dist, geo, probe_uv, probe_depth):
-        mem, logits, feat2d, _, _ = self.step(x, uv, valid, prev, dist, True, geo, probe_uv,
-                                              probe_depth)
+    def init_all(self, x, uv, valid, prev, dist, geo, probe_uv, probe_depth, prev_evidence):
+        mem, logits, feat2d, *_ = self.step(x, uv, valid, prev, dist, True, geo, probe_uv,
+                                            probe_depth, prev_evidence)
         return self.ground(mem, logits, feat2d, jnp.arange(self.cfg.num_classes))

@@ -50,26 +50,37 @@ def mask_logits(query, feat2d):
 class Grounding(nn.Module):
     cfg: MappingConfig
 
-    @nn.compact
+    def setup(self):
+        cfg = self.cfg
+        if cfg.static_queries:
+            self.static_queries = self.param("static_queries", nn.initializers.normal(1.0),
+                                             (cfg.num_classes, cfg.mask_dim))
+        else:
+            # the "absent" vector exists under both poolings so that their params match
+            self.absent = self.param("absent", nn.initializers.normal(1.0), (cfg.embed_dim,))
+            self.mlp1 = nn.Dense(cfg.embed_dim)
+            self.mlp2 = nn.Dense(cfg.mask_dim)
+        if cfg.class_embed and not cfg.static_queries:
+            self.class_embed = self.param("class_embed", nn.initializers.normal(1.0),
+                                          (cfg.num_classes, cfg.mask_dim))
+
     def __call__(self, mem, map_logits, feat2d, class_ids):
         """mem f32[N, C]; map_logits f32[N, 87]; feat2d f32[h, w, D]; class_ids i32[K]
         -> mask logits f32[K, h, w] at the 2D features' resolution."""
         cfg = self.cfg
-        d = cfg.mask_dim
         if cfg.static_queries:
-            table = self.param("static_queries", nn.initializers.normal(1.0), (cfg.num_classes, d))
-            query = table[class_ids]
+            return mask_logits(self.static_queries[class_ids], feat2d)
+        if cfg.pooling == "soft":
+            feats = soft_pool_memory(mem, map_logits, class_ids)
         else:
-            # the "absent" vector exists under both poolings so that their params match
-            absent = self.param("absent", nn.initializers.normal(1.0), (cfg.embed_dim,))
-            if cfg.pooling == "soft":
-                feats = soft_pool_memory(mem, map_logits, class_ids)
-            else:
-                feats, present = pool_memory(mem, map_logits, class_ids)
-                feats = jnp.where(present[:, None], feats, absent[None])
-            query = nn.Dense(d, name="mlp2")(nn.relu(nn.Dense(cfg.embed_dim, name="mlp1")(feats)))
-            if cfg.class_embed:
-                table = self.param("class_embed", nn.initializers.normal(1.0),
-                                   (cfg.num_classes, d))
-                query = query + table[class_ids]
+            feats, present = pool_memory(mem, map_logits, class_ids)
+            feats = jnp.where(present[:, None], feats, self.absent[None])
+        query = self.mlp2(nn.relu(self.mlp1(feats)))
+        if cfg.class_embed:
+            query = query + self.class_embed[class_ids]
         return mask_logits(query, feat2d)
+
+    def class_logits(self, feat2d):
+        """f32[h, w, 87]: every class's mask logit from its class vector alone (the image
+        objective's masks; `lift` reads them as per-pixel class evidence)."""
+        return jnp.moveaxis(mask_logits(self.class_embed, feat2d), 0, -1)

@@ -4,10 +4,11 @@ Floor IoU at least 0.2 higher with the real frames than with black ones. With th
 defaults (per-cell queries, no camera geometry, no depth cue) both fit about the same;
 `experiments/memory_learnability.py` measures the same on an ALFRED window.
 
-It FAILS today with the switches below too (2026-12-18: real 0.268, black 0.269 at 60
-steps; docs/training.md, "Does the memory read the frames?"), and it takes minutes, not
-seconds, so it runs only when asked: ESCAPE_LEARNABILITY=1. Make it pass, then drop the
-skip so that CI guards the image path."""
+It FAILS today, also with the lifted evidence below (2026-12-18, 60 steps: real 0.476, black
+0.459; before `lift`, with OME geometry and depth evidence, 0.268 and 0.269; docs/training.md,
+"Does the memory read the frames?"): black frames reach about half the Floor from the pose
+alone in this small room. It takes minutes, not seconds, so it runs only when asked:
+ESCAPE_LEARNABILITY=1. Make it pass, then drop the skip so that CI guards the image path."""
 
 import dataclasses
 import os
@@ -24,7 +25,7 @@ from escape_jax.train.perception import train
 from tests.sim.helpers import CFG as SIM, kitchen_state
 
 FRAMES, SHIFT, COPIES = 6, 2, 4
-MCFG = MappingConfig.tiny(ome_geometry=True, depth_bins=8, depth_evidence=True)
+MCFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
 TCFG = PerceptionTrainConfig.tiny(window=FRAMES, batch=2, steps=60, lr=3e-3, warmup=5,
                                   checkpoint_every=60, log_every=60, shift_cells=SHIFT)
 

@@ -1,0 +1,64 @@
+"""Lifted class evidence (`MappingConfig.lift`, issue 22): what the frame says lies in each cell.
+
+Learned per-cell queries that sample the frame at their pillar anchors can fit a map without
+looking (they memorise layouts; black frames fit as well as real ones). The cue they lack is
+depth: every cell along a ray reads the same pixel. This path makes the frame's contribution
+explicit and geometric, as FILM's back-projection does, but differentiably and backwards (from
+cells to pixels, like OME): each cell's probes (its D pillar anchors and its floor point) read
+the per-pixel class probabilities (the class vectors' masks, `Grounding.class_logits`) and the
+predicted share of the pixel's depth AT the probe's depth (`depth.anchor_evidence`). A class is
+evidenced in a cell as strongly as its best probe shows it there:
+
+    e[n, c] = max_a  at[n, a] * sigmoid(class_logit[pixel(n, a), c])
+
+The memory keeps the running maximum E_t = max(E_{t-1}, e_t) (the map label is cumulative in
+the same way) and the map head adds a per-class affine reading of E plus a zero-initialised
+class-mixing term (Floor only where nothing else was seen). Black frames give the same class
+probabilities everywhere and no depth contrast, so E then carries no layout: the control
+stays honest. Gradients of the map loss reach the 2D class masks and the depth head through E.
+"""
+
+from __future__ import annotations
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+from escape_jax.model.config import MappingConfig
+from escape_jax.model.deform_attn import ms_deform_attn, ms_deform_attn_dense
+
+
+def sample_probes(maps, uv, cfg: MappingConfig) -> jax.Array:
+    """f32[N, P, K]: maps f32[h, w, K] read bilinearly at probe locations uv f32[N, P, 2]
+    (normalised; zero off the image)."""
+    h, w, k = maps.shape
+    n, p = uv.shape[:2]
+    sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
+    return sample(maps.reshape(1, h * w, 1, k), ((h, w),), uv.reshape(1, n * p, 1, 1, 1, 2),
+                  jnp.ones((1, n * p, 1, 1, 1))).reshape(n, p, k)
+
+
+def cell_evidence(class_logits, at, probe_uv, cfg: MappingConfig) -> jax.Array:
+    """f32[N, K]: `e` above. class_logits f32[h, w, K]; at f32[N, P] the share of each probe's
+    pixel at the probe's depth (0 off the image); probe_uv f32[N, P, 2]."""
+    prob = sample_probes(jax.nn.sigmoid(class_logits), probe_uv, cfg)      # N, P, K
+    return jnp.max(at[..., None] * prob, axis=1)
+
+
+class LiftReadout(nn.Module):
+    """Map logits from the accumulated evidence E f32[N, K]: a_c * E_c + b_c plus a class-mixing
+    Dense that starts at zero (a_c starts at `LIFT_GAIN`: full evidence alone reaches a clear
+    positive logit against the map head's 1% prior)."""
+
+    cfg: MappingConfig
+
+    @nn.compact
+    def __call__(self, evidence):
+        k = self.cfg.num_classes
+        gain = self.param("gain", nn.initializers.constant(LIFT_GAIN), (k,))
+        bias = self.param("bias", nn.initializers.zeros, (k,))
+        mix = nn.Dense(k, kernel_init=nn.initializers.zeros, use_bias=False, name="mix")
+        return evidence * gain + bias + mix(evidence)
+
+
+LIFT_GAIN = 8.0

@@ -1,0 +1,75 @@
+"""Lifted class evidence (`MappingConfig.lift`): what each probe reads, the running maximum in
+the memory, its geometry (moving the grid's origin by whole cells moves the evidence by the same
+cells) and the config's checks."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from escape_jax import mapping
+from escape_jax.errors import UserError
+from escape_jax.model.config import MappingConfig
+from escape_jax.model.esm import cell_geometry
+from escape_jax.model.lift import cell_evidence, sample_probes
+
+CFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
+
+
+def test_probes_read_the_class_under_them_scaled_by_the_depth_share():
+    """Left half of a 4x4 class map is class 2 (logit +20), the right half class 5: a probe on
+    the left with full depth share sees class 2, one with none sees nothing, and a cell takes
+    its best probe."""
+    logits = jnp.full((4, 4, 8), -20.0)
+    logits = logits.at[:, :2, 2].set(20.0).at[:, 2:, 5].set(20.0)
+    uv = jnp.array([[[0.2, 0.5], [0.8, 0.5]],          # cell 0: a left and a right probe
+                    [[0.2, 0.5], [-1.0, 0.5]]])        # cell 1: left, and one off the image
+    at = jnp.array([[1.0, 0.25], [0.0, 1.0]])
+    e = np.asarray(cell_evidence(logits, at, uv, CFG))
+    np.testing.assert_allclose(e[0, [2, 5]], [1.0, 0.25], atol=1e-4)
+    assert e[1].max() < 1e-4                            # no share on the image, nothing off it
+    off = np.asarray(sample_probes(jnp.ones((4, 4, 1)), uv, CFG))[1, 1]
+    assert off == 0.0
+
+
+def _frame(seed):
+    return np.random.default_rng(seed).integers(0, 255, (32, 32, 3), np.uint8)
+
+
+def test_the_memory_keeps_the_running_maximum_and_unseen_cells_stay_empty():
+    params = mapping.init_params(0, CFG)
+    mem = mapping.init_memory(params, CFG)
+    assert mem.evidence.shape == (16, 16, 87) and float(mem.evidence.max()) == 0.0
+    seen, in_view = [], np.zeros(256, bool)
+    for t, yaw in enumerate((0.0, 90.0, 180.0)):
+        obs = mapping.observation(_frame(t), 0.0, 0.0, yaw, 30.0)
+        mem, out = mapping.mapping_step(params, mem, obs)
+        seen.append(np.asarray(mem.evidence))
+        _, uv, depth = cell_geometry(CFG, obs.pose, mem.origin)
+        # bilinear reads reach half a feature pixel (1/8 of a 4-pixel map) past the edge
+        uv = np.asarray(uv)
+        on = np.all((uv > -0.125) & (uv < 1.125), -1) & (np.asarray(depth) > 0)
+        in_view |= on.any(-1)
+    assert np.all(seen[1] >= seen[0]) and np.all(seen[2] >= seen[1])
+    assert (seen[1] > seen[0] + 1e-3).any()            # the turn saw new cells
+    never = ~in_view.reshape(16, 16)
+    assert never.any() and seen[2][never].max() == 0.0
+
+
+def test_moving_the_origin_by_whole_cells_moves_the_evidence_with_it():
+    params = mapping.init_params(1, CFG)
+    obs = mapping.observation(_frame(5), 0.3, -0.2, 40.0, 30.0)
+    a, _ = mapping.mapping_step(params, mapping.init_memory(params, CFG, (0.0, 0.0)), obs)
+    b, _ = mapping.mapping_step(params, mapping.init_memory(params, CFG, (0.5, -0.25)), obs)
+    ea, eb = np.asarray(a.evidence), np.asarray(b.evidence)
+    # origin +2 cells in x, -1 in z: world cell [i, j] of `a` is [i - 2, j + 1] of `b`
+    np.testing.assert_allclose(eb[1:14, 1:15], ea[3:16, 0:14], atol=1e-5)
+    assert ea.max() > 0.05
+
+
+def test_lift_without_its_inputs_is_refused():
+    with pytest.raises(UserError, match="depth_bins"):
+        MappingConfig.tiny(class_embed=True, lift=True)
+    with pytest.raises(UserError, match="class_embed"):
+        MappingConfig.tiny(depth_bins=8, lift=True)
+    assert mapping.init_memory(mapping.init_params(0, MappingConfig.tiny()),
+                               MappingConfig.tiny()).evidence is None
