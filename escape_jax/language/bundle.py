@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
+import flax.errors
 import flax.serialization
 import jax
 import jax.numpy as jnp
@@ -99,6 +100,7 @@ class ParserBundle(_Predictor):
     config: ParserConfig
     params: Any = dataclasses.field(repr=False)
     info: dict = dataclasses.field(default_factory=dict, compare=False)
+    source: str = dataclasses.field(default="", compare=False)   # the folder it was read from
 
     @functools.cached_property
     def _predict(self):
@@ -121,8 +123,17 @@ class ParserBundle(_Predictor):
 
     def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Decoded label indices per field (B,) and joint log-probabilities (B,)."""
-        idx, score = self._predict(self.params, jnp.asarray(ids))
+        idx, score = self.fitting(self._predict, ids)
         return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)
+
+    def fitting(self, fn, ids):
+        """fn(params, ids); params that do not fit the config (a name or shape flax checks
+        at the first trace) are a ParserFileError naming the folder."""
+        try:
+            return fn(self.params, jnp.asarray(ids))
+        except flax.errors.FlaxError as e:
+            raise ParserFileError(f"{self.source or 'parser'}: its params do not fit the "
+                                  f"config in its {META_FILE} ({type(e).__name__}: {e})") from None
 
     def save(self, folder: str | Path, info: dict | None = None) -> Path:
         folder = Path(folder)
@@ -182,13 +193,20 @@ class Ensemble(_Predictor):
 
     def predict_ids(self, ids: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         dev = jnp.asarray(ids)
-        logps = [m._logp(m.params, dev) for m in self.members]
-        mean = {f: sum(lp[f] for lp in logps) / len(logps) for f in FIELDS}
+        mean = _mean_log_probs([m.fitting(m._logp, dev) for m in self.members])
         if self.memory is not None:
             prior = self.memory.prior(np.asarray(ids))
-            mean = {f: mean[f] + prior[f] for f in FIELDS}
+            mean = {f: np.asarray(mean[f]) + prior[f] for f in FIELDS}
         idx, score = self._decode(mean)
         return {f: np.asarray(v) for f, v in idx.items()}, np.asarray(score)
+
+
+@jax.jit
+def _mean_log_probs(logps: list[dict]) -> dict:
+    """The members' mean log-probabilities per field, one traced function (as jax operations
+    one at a time, each would be traced and looked up in the compile cache on its first call:
+    0.2 s of a warm `escape parse`)."""
+    return {f: sum(lp[f] for lp in logps) / len(logps) for f in FIELDS}
 
 
 def _bucket(n: int, max_len: int) -> int:
@@ -208,13 +226,6 @@ def _log_probs(config: ParserConfig):
     model = Parser(config)
     return jax.jit(lambda params, ids: {f: jax.nn.log_softmax(v) for f, v in
                                         model.apply({"params": params}, ids).items()})
-
-
-@functools.lru_cache(maxsize=8)
-def _template_params(config: ParserConfig):
-    """The params' shapes for a config, traced once per config (loading reads many parsers)."""
-    ids = jnp.zeros((1, 32), jnp.int32)
-    return jax.eval_shape(lambda: Parser(config).init(jax.random.PRNGKey(0), ids))["params"]
 
 
 def load(folder: str | Path | None = None) -> ParserBundle:
@@ -241,13 +252,21 @@ def load(folder: str | Path | None = None) -> ParserBundle:
     except (KeyError, TypeError, ValueError) as e:
         raise ParserFileError(f"{meta_path}: {e}") from None
     try:
-        target = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype),
-                                        _template_params(config))
-        params = flax.serialization.from_bytes(target, blob)
-    except Exception as e:  # msgpack/flax raise many kinds; all mean the same to the user
+        params = flax.serialization.msgpack_restore(blob)
+    except Exception as e:  # msgpack raises many kinds; all mean the same to the user
         raise ParserFileError(f"{params_path}: unreadable params ({type(e).__name__}: {e})") from None
-    return ParserBundle(tokenizer, space, config, jax.tree_util.tree_map(jnp.asarray, params),
-                        meta.get("info", {}))
+    if not _is_param_tree(params):
+        raise ParserFileError(f"{params_path}: unreadable params (not a tree of arrays)")
+    # No template of the params' shapes: flax checks every param's name and shape against
+    # the config at the first prediction (`_fitting`), and tracing one costs 0.2 s a config.
+    return ParserBundle(tokenizer, space, config, jax.device_put(params), meta.get("info", {}),
+                        source=str(folder))
+
+
+def _is_param_tree(tree) -> bool:
+    if isinstance(tree, dict):
+        return bool(tree) and all(isinstance(k, str) and _is_param_tree(v) for k, v in tree.items())
+    return isinstance(tree, np.ndarray)
 
 
 def folder_for(mode: str, folder: str | Path | None = None) -> list[Path]:

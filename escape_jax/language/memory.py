@@ -143,5 +143,14 @@ def load(folder: str | Path, tokenizer: Tokenizer, space: LabelSpace) -> GoalMem
             or (labels >= np.array(sizes)).any() or (counts < 1).any()):
         raise MemoryFileError(f"{path}: inconsistent arrays (corrupt or edited)")
     starts = np.concatenate([[0], np.cumsum(counts)])
-    table = {_key(r): labels[a:b] for r, a, b in zip(ids, starts[:-1], starts[1:])}
-    return GoalMemory(table, sizes, fp, max_len, weight, floor)
+    return GoalMemory(dict(zip(_keys(ids), (labels[a:b] for a, b in zip(starts[:-1], starts[1:])))),
+                      sizes, fp, max_len, weight, floor)
+
+
+def _keys(ids: np.ndarray) -> list[bytes]:
+    """`_key` of every row of `ids` (N, L), the padding found for all rows at once (17,000
+    rows: 0.02 s against 0.15 s row by row)."""
+    ids = np.ascontiguousarray(ids, np.int32)
+    real = ids != PAD_ID
+    ends = np.where(real.any(1), ids.shape[1] - np.argmax(real[:, ::-1], 1), 0)
+    return [row[:n].tobytes() for row, n in zip(ids, ends.tolist())]

@@ -1,6 +1,7 @@
 """Training: same seed => same params; a different seed differs; saved bundles reload."""
 
 import dataclasses
+import json
 
 import jax
 import numpy as np
@@ -48,6 +49,12 @@ def test_save_load_roundtrip_and_corruption(trained, tmp_path):
         load(folder)
     with pytest.raises(ParserFileError, match="missing"):
         load(tmp_path / "nowhere")
+    folder = trained.save(tmp_path / "q")            # params of another config: flax's check
+    meta = json.loads((folder / "meta.json").read_text())
+    meta["config"]["mlp_dim"] *= 2
+    (folder / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(ParserFileError, match="q: its params do not fit the config"):
+        load(folder).predict(goals, [None, None])
 
 
 def test_bad_configs():
