@@ -119,7 +119,8 @@ def cmd_evaluate(a) -> int:
                         parser_dir=a.parser_dir)
     if a.expert:
         return ev.expert(cfg, a.json)
-    return ev.main(cfg, a.out, a.batch, parse_shard(a.shard), a.resume, a.video, a.json)
+    return ev.main(cfg, a.out, a.batch, parse_shard(a.shard), a.resume, a.video, a.json,
+                   reuse=a.reuse)
 
 
 # -- language -----------------------------------------------------------------------------
@@ -264,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0, help="the exploration seed")
     ev.add_argument("--out", default=None, help="output folder (default runs/evaluate/<config>)")
     ev.add_argument("--resume", action="store_true", help="skip the episodes already in --out")
+    ev.add_argument("--reuse", default=None, metavar="DIR",
+                    help="take the lines of these episodes from a run of the same "
+                         "configuration on more episodes (only the rest are run)")
     ev.add_argument("--shard", default="0/1", metavar="I/N", help="run the I-th of N parts")
     ev.add_argument("--video", default=None, metavar="DIR", help="write an MP4 per episode")
     ev.add_argument("--perception-dir", default=None, help="perception checkpoint folder")

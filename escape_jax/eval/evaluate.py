@@ -103,8 +103,23 @@ def _prepare(out: Path, cfg: EvalConfig, shard, resume: bool) -> list[dict]:
     return done
 
 
+def reuse_lines(src, cfg: EvalConfig, ids: set[str]) -> list[dict]:
+    """The lines of `src` (a run of the same configuration on other episodes, `--episodes`
+    alone may differ) for the episodes `ids`: a subset's figures without running it again."""
+    src = Path(src)
+    if not (src / "config.json").exists():
+        raise UserError(f"--reuse {src}: no config.json (not an escape evaluate folder)")
+    have, want = json.loads((src / "config.json").read_text()), dataclasses.asdict(cfg)
+    diff = sorted(k for k in set(want) | set(have) if k != "episodes"
+                  and want.get(k) != have.get(k))
+    if diff:
+        raise UserError(f"--reuse {src}: another configuration (differs in {', '.join(diff)})")
+    lines = [l for f in sorted(src.glob("episodes*.jsonl")) for l in read_lines(f)]
+    return [l for l in lines if l["id"] in ids]
+
+
 def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool = False,
-         video=None, as_json: bool = False, quiet: bool = False) -> int:
+         video=None, as_json: bool = False, quiet: bool = False, reuse=None) -> int:
     from escape_jax.agent import perception as P
     from escape_jax.progress import Progress
 
@@ -113,11 +128,17 @@ def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool =
     specs, sim = E.alfred_specs(cfg.split, cfg.data, cfg.layouts)
     chosen = E.select(specs, cfg.episodes, shard)
     done = _prepare(out, cfg, shard, resume)
+    path = _lines_file(out, shard)
+    if reuse:
+        seen = {l["id"] for l in done}
+        more = [l for l in reuse_lines(reuse, cfg, {s.id for s in chosen}) if l["id"] not in seen]
+        with path.open("a") as f:
+            f.writelines(json.dumps(l) + "\n" for l in more)
+        done += more
     seen = {l["id"] for l in done}
     todo = [s for s in chosen if s.id not in seen]
     source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir)
     expert = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
-    path = _lines_file(out, shard)
     lines = list(done)
     t0 = time.time()
 
@@ -132,9 +153,10 @@ def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool =
             bar.update(1, sr=sum(l["success"] for l in lines) / len(lines),
                        eps_per_h=(len(lines) - len(done)) / hours)
 
-        E.run(todo, source, language=cfg.language, instructions=cfg.instructions, aep=cfg.aep,
-              seed=cfg.seed, batch=batch, sim_cfg=sim, parser_dir=cfg.parser_dir, expert=expert,
-              on_line=write, video_dir=video)
+        if todo:
+            E.run(todo, source, language=cfg.language, instructions=cfg.instructions, aep=cfg.aep,
+                  seed=cfg.seed, batch=batch, sim_cfg=sim, parser_dir=cfg.parser_dir,
+                  expert=expert, on_line=write, video_dir=video)
     if shard[1] > 1:
         print(f"shard {shard[0]}/{shard[1]}: {len(lines)} episodes in {path}; "
               f"`escape evaluate merge {out}` once every shard is done", file=sys.stderr)

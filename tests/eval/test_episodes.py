@@ -67,6 +67,21 @@ def test_a_crashed_run_resumes_to_the_same_lines(full, monkeypatch):
     _same(ev.read_lines(out / "episodes.jsonl"), lines)
 
 
+def test_a_subset_reuses_the_lines_of_a_larger_run(full, monkeypatch):
+    root, cfg, lines = full
+    monkeypatch.chdir(root)
+    monkeypatch.setattr(E, "run", lambda *a, **k: pytest.fail("nothing should be run"))
+    sub = ev.EvalConfig(**{**cfg.__dict__, "episodes": 2})
+    assert ev.main(sub, root / "sub", batch=2, quiet=True, reuse=root / "full") == 0
+    got = ev.read_lines(root / "sub" / "episodes.jsonl")
+    want_ids = [s.id for s in E.select(E.alfred_specs(cfg.split, cfg.data, None)[0], 2, (0, 1))]
+    assert sorted(l["id"] for l in got) == sorted(want_ids)
+    _same(got, [l for l in lines if l["id"] in want_ids])
+    other = ev.EvalConfig(**{**sub.__dict__, "aep": False})
+    with pytest.raises(ev.UserError, match="differs in aep"):
+        ev.main(other, root / "sub2", batch=2, quiet=True, reuse=root / "full")
+
+
 def test_shards_merge_to_the_whole_run(full, monkeypatch):
     root, cfg, lines = full
     monkeypatch.chdir(root)
