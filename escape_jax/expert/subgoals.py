@@ -48,11 +48,7 @@ class Subgoals:
         c = self.closed_ancestor(o)
         self.go(found or self.find_pose(self.pickup_reqs(o)))
         if c >= 0:
-            self.step("OpenObject", c)
-            self.ensure_visible(o)
-            self.step("PickupObject", o)
-            self.ensure_visible(c)
-            self.step("CloseObject", c)
+            self._within(c, o, lambda: self.step("PickupObject", o))
         else:
             self.step("PickupObject", o)
 
@@ -61,16 +57,14 @@ class Subgoals:
         c = self.closed_ancestor(r)
         self.go(found or self.find_pose(self.put_reqs(r)))
         if c >= 0:
-            self.step("OpenObject", c)
-            self.ensure_visible(r)
-            if closed:
-                self.step("OpenObject", r)
-                self.ensure_visible(r)
-            self.step("PutObject", r)
-            if closed:
-                self.step("CloseObject", r)
-            self.ensure_visible(c)
-            self.step("CloseObject", c)
+            def put_in():
+                if closed:
+                    self.step("OpenObject", r)
+                    self.ensure_visible(r)
+                self.step("PutObject", r)
+                if closed:
+                    self.step("CloseObject", r)
+            self._within(c, r, put_in)
         elif closed:
             self.step("OpenObject", r)
             self.ensure_visible(r)
@@ -80,37 +74,42 @@ class Subgoals:
         else:
             self.step("PutObject", r)
 
+    def _within(self, c, target, act):
+        """Open the closed container `c`, `act` on `target` inside it, close `c` again."""
+        self.step("OpenObject", c)
+        self.ensure_visible(target)
+        act()
+        self.ensure_visible(c)
+        self.step("CloseObject", c)
+
     def heat(self, o):
-        m, found = self.choose(self.instances("Microwave"), self.open_reqs)
+        def run_microwave(m):
+            if bool(self.arr("obj_on")[m]):
+                self.step("ToggleObjectOff", m)
+            self.step("ToggleObjectOn", m)
+            self.step("ToggleObjectOff", m)
+        self._closed_in("Microwave", o, run_microwave)
+
+    def cool(self, o):
+        self._closed_in("Fridge", o)
+
+    def _closed_in(self, kind, o, while_closed=None):
+        """Put the held `o` into an openable of `kind` (as `choose` picks it), close it, run
+        `while_closed` on it, open it, take `o` back out and close it again."""
+        m, found = self.choose(self.instances(kind), self.open_reqs)
         self.go(found)
         if not bool(self.arr("obj_open")[m]):
             self.step("OpenObject", m)
         self.ensure_visible(m)
         self.step("PutObject", m)
         self.step("CloseObject", m)
-        if bool(self.arr("obj_on")[m]):
-            self.step("ToggleObjectOff", m)
-        self.step("ToggleObjectOn", m)
-        self.step("ToggleObjectOff", m)
+        if while_closed is not None:
+            while_closed(m)
         self.step("OpenObject", m)
         self.ensure_visible(o)
         self.step("PickupObject", o)
         self.ensure_visible(m)
         self.step("CloseObject", m)
-
-    def cool(self, o):
-        f, found = self.choose(self.instances("Fridge"), self.open_reqs)
-        self.go(found)
-        if not bool(self.arr("obj_open")[f]):
-            self.step("OpenObject", f)
-        self.ensure_visible(f)
-        self.step("PutObject", f)
-        self.step("CloseObject", f)
-        self.step("OpenObject", f)
-        self.ensure_visible(o)
-        self.step("PickupObject", o)
-        self.ensure_visible(f)
-        self.step("CloseObject", f)
 
     def clean(self, o):
         faucets = [f for f in self.instances("Faucet") if self.basin_of[f] >= 0]
