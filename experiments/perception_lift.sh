@@ -27,7 +27,8 @@ stage runs/lift_a escape_jax/data/checkpoints/perception_cpu runs/lift_stage_a \
 stage runs/lift_b runs/lift_stage_a runs/lift_stage_b \
   --set batch=2 --set window=8 --set pos_weight=10 --set img_pos_weight=2 --set dice_map=1 \
   --set dice_img=1 --set shift_cells=12 --set rotate=true --set steps=${STEPS_B:-60} \
-  --set warmup=5 --set lr=3e-4 --set checkpoint_every=10 --set log_every=5
+  --set warmup=5 --set lr=3e-4 --set checkpoint_every=10 --set log_every=5 \
+  ${STOP_B:+--stop-after $STOP_B}      # the 2026-12-18 run: STOP_B=40
 for ck in runs/lift_stage_a runs/lift_stage_b; do
   for control in none black; do
     escape eval perception --data runs/data/dev_unseen --perception $ck --monitor none \
