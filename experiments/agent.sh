@@ -4,7 +4,9 @@
 # Usage: bash experiments/agent.sh [STEP ...]   (default: every step, in order)
 # The full valid_seen run is the oracle's (820 episodes, the issue's speed goal). The other
 # oracle rows take an evenly spaced 200 (SUBSET=0 runs the whole split: about 1 h per 800
-# episodes on the quiet 2-core machine); escape and gt-masks rows take 80.
+# episodes on the quiet 2-core machine); `oracle_sub` scores the full run on those 200 (for
+# w/o AEP and goal-only beside it). escape's valid_seen row takes 80 episodes, the other
+# escape and gt-masks rows 40 (ESCAPE_EPISODES=N changes them).
 set -u
 cd "$(dirname "$0")/.."
 out=runs/evaluate
@@ -16,20 +18,23 @@ run() {   # name, then escape evaluate's arguments
         || echo "!! $name failed"
 }
 n=${SUBSET:-200}; sub=(); [ "$n" != 0 ] && sub=(--episodes "$n")
-steps=${*:-"expert oracle noaep dev expert_dev goal goal_dev gt escape gt_dev escape_dev"}
+m=${ESCAPE_EPISODES:-40}
+steps=${*:-"expert oracle oracle_sub noaep dev expert_dev goal goal_dev gt escape gt_dev escape_dev"}
 for s in $steps; do
     case $s in
     expert)     run expert-valid_seen --split valid_seen --expert ;;
     expert_dev) run expert-dev_unseen --split dev_unseen --expert ;;
     oracle)     run oracle-valid_seen --split valid_seen --perception oracle --batch 16 --resume ;;
+    oracle_sub) run oracle-sub-valid_seen --split valid_seen --perception oracle "${sub[@]}" --batch 16 \
+                    --reuse runs/evaluate/valid_seen-oracle-steps-parser-s0 --resume ;;
     noaep)      run oracle-noaep-valid_seen --split valid_seen --perception oracle --no-aep "${sub[@]}" --batch 16 --resume ;;
     dev)        run oracle-dev_unseen --split dev_unseen --perception oracle "${sub[@]}" --batch 16 --resume ;;
     goal)       run oracle-goal-valid_seen --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
     goal_dev)   run oracle-goal-dev_unseen --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
-    gt)         run gt-masks-valid_seen --split valid_seen --perception gt-masks --episodes 80 --batch 8 --resume ;;
+    gt)         run gt-masks-valid_seen --split valid_seen --perception gt-masks --episodes $m --batch 8 --resume ;;
     escape)     run escape-valid_seen --split valid_seen --perception escape --episodes 80 --batch 8 --resume ;;
-    gt_dev)     run gt-masks-dev_unseen --split dev_unseen --perception gt-masks --episodes 80 --batch 8 --resume ;;
-    escape_dev) run escape-dev_unseen --split dev_unseen --perception escape --episodes 80 --batch 8 --resume ;;
+    gt_dev)     run gt-masks-dev_unseen --split dev_unseen --perception gt-masks --episodes $m --batch 8 --resume ;;
+    escape_dev) run escape-dev_unseen --split dev_unseen --perception escape --episodes $m --batch 8 --resume ;;
     *) echo "unknown step $s" ;;
     esac
 done
