@@ -27,6 +27,8 @@ import jax.numpy as jnp
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.deform_attn import ms_deform_attn, ms_deform_attn_dense
 
+LIFT_GAIN = 8.0      # the readout's initial per-class gain on the evidence
+
 
 def sample_probes(maps, uv, cfg: MappingConfig) -> jax.Array:
     """f32[N, P, K]: maps f32[h, w, K] read bilinearly at probe locations uv f32[N, P, 2]
@@ -60,5 +62,3 @@ class LiftReadout(nn.Module):
         mix = nn.Dense(k, kernel_init=nn.initializers.zeros, use_bias=False, name="mix")
         return evidence * gain + bias + mix(evidence)
 
-
-LIFT_GAIN = 8.0
