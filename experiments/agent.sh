@@ -6,7 +6,7 @@
 # oracle rows take an evenly spaced 200 (SUBSET=0 runs the whole split: about 1 h per 800
 # episodes on the quiet 2-core machine); `oracle_sub` scores the full run on those 200 (for
 # w/o AEP and goal-only beside it). escape's valid_seen row takes 80 episodes, the other
-# escape and gt-masks rows 40 (ESCAPE_EPISODES=N changes them).
+# escape and gt-masks rows 40 (ESCAPE_EPISODES=N changes them all; 0: the whole split).
 set -u
 cd "$(dirname "$0")/.."
 out=runs/evaluate
@@ -18,7 +18,8 @@ run() {   # name, then escape evaluate's arguments
         || echo "!! $name failed"
 }
 n=${SUBSET:-200}; sub=(); [ "$n" != 0 ] && sub=(--episodes "$n")
-m=${ESCAPE_EPISODES:-40}
+m=${ESCAPE_EPISODES:-40}; few=(); [ "$m" != 0 ] && few=(--episodes "$m")
+m80=${ESCAPE_EPISODES:-80}; few80=(); [ "$m80" != 0 ] && few80=(--episodes "$m80")
 steps=${*:-"expert oracle oracle_sub noaep dev expert_dev goal goal_dev gt escape gt_dev escape_dev"}
 for s in $steps; do
     case $s in
@@ -31,10 +32,10 @@ for s in $steps; do
     dev)        run oracle-dev_unseen --split dev_unseen --perception oracle "${sub[@]}" --batch 16 --resume ;;
     goal)       run oracle-goal-valid_seen --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
     goal_dev)   run oracle-goal-dev_unseen --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
-    gt)         run gt-masks-valid_seen --split valid_seen --perception gt-masks --episodes $m --batch 8 --resume ;;
-    escape)     run escape-valid_seen --split valid_seen --perception escape --episodes 80 --batch 8 --resume ;;
-    gt_dev)     run gt-masks-dev_unseen --split dev_unseen --perception gt-masks --episodes $m --batch 8 --resume ;;
-    escape_dev) run escape-dev_unseen --split dev_unseen --perception escape --episodes $m --batch 8 --resume ;;
+    gt)         run gt-masks-valid_seen --split valid_seen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
+    escape)     run escape-valid_seen --split valid_seen --perception escape "${few80[@]}" --batch 8 --resume ;;
+    gt_dev)     run gt-masks-dev_unseen --split dev_unseen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
+    escape_dev) run escape-dev_unseen --split dev_unseen --perception escape "${few[@]}" --batch 8 --resume ;;
     *) echo "unknown step $s" ;;
     esac
 done
