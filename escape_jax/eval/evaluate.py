@@ -130,8 +130,7 @@ def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool =
     done = _prepare(out, cfg, shard, resume)
     path = _lines_file(out, shard)
     if reuse:
-        seen = {l["id"] for l in done}
-        more = [l for l in reuse_lines(reuse, cfg, {s.id for s in chosen}) if l["id"] not in seen]
+        more = reuse_lines(reuse, cfg, {s.id for s in chosen} - {l["id"] for l in done})
         with path.open("a") as f:
             f.writelines(json.dumps(l) + "\n" for l in more)
         done += more

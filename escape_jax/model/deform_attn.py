@@ -130,6 +130,16 @@ def ms_deform_attn_dense(value: jax.Array, spatial_shapes: Sequence[tuple[int, i
     return out.reshape(b, q, m * dh)
 
 
+def sample_at(maps: jax.Array, uv: jax.Array, dense: bool = False) -> jax.Array:
+    """f32[N, P, K]: a map f32[h, w, K] read bilinearly at points uv f32[N, P, 2] (normalised
+    (u, v); zero off the image), as one head, one level and one point of weight 1."""
+    h, w, k = maps.shape
+    n, p = uv.shape[:2]
+    sample = ms_deform_attn_dense if dense else ms_deform_attn
+    return sample(maps.reshape(1, h * w, 1, k), ((h, w),), uv.reshape(1, n * p, 1, 1, 1, 2),
+                  jnp.ones((1, n * p, 1, 1, 1), maps.dtype)).reshape(n, p, k)
+
+
 def grid_offset_init(num_heads: int, num_levels: int, num_points: int):
     """Bias init of a sampling-offset layer shaped (M, L, P, 2), flattened (Deformable-DETR).
 

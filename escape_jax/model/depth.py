@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.deform_attn import ms_deform_attn, ms_deform_attn_dense
+from escape_jax.model.deform_attn import sample_at
 
 
 def bin_centres(cfg: MappingConfig) -> jax.Array:
@@ -55,12 +55,7 @@ def anchor_evidence(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.A
 
     depth_logits f32[h, w, bins]; uv f32[N, D, 2] normalised; anchor_depth f32[N, D] metres
     along the optical axis (behind the camera an anchor is off the image: zero)."""
-    h, w, nb = depth_logits.shape
-    n, d = anchor_depth.shape
-    prob = jax.nn.softmax(depth_logits, -1).reshape(1, h * w, 1, nb)
-    loc = uv.reshape(1, n * d, 1, 1, 1, 2)
-    sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
-    at_pixel = sample(prob, ((h, w),), loc, jnp.ones((1, n * d, 1, 1, 1))).reshape(n, d, nb)
+    at_pixel = sample_at(jax.nn.softmax(depth_logits, -1), uv, cfg.dense_sampling)
     step = cfg.depth_max / cfg.depth_bins
     gap = (anchor_depth[..., None] - bin_centres(cfg)) / step      # > 0: the bin is nearer
     at, nearer = jax.nn.relu(1.0 - jnp.abs(gap)), jnp.clip(gap, 0.0, 1.0)

@@ -25,25 +25,15 @@ import jax
 import jax.numpy as jnp
 
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.deform_attn import ms_deform_attn, ms_deform_attn_dense
+from escape_jax.model.deform_attn import sample_at
 
 LIFT_GAIN = 8.0      # the readout's initial per-class gain on the evidence
-
-
-def sample_probes(maps, uv, cfg: MappingConfig) -> jax.Array:
-    """f32[N, P, K]: maps f32[h, w, K] read bilinearly at probe locations uv f32[N, P, 2]
-    (normalised; zero off the image)."""
-    h, w, k = maps.shape
-    n, p = uv.shape[:2]
-    sample = ms_deform_attn_dense if cfg.dense_sampling else ms_deform_attn
-    return sample(maps.reshape(1, h * w, 1, k), ((h, w),), uv.reshape(1, n * p, 1, 1, 1, 2),
-                  jnp.ones((1, n * p, 1, 1, 1))).reshape(n, p, k)
 
 
 def cell_evidence(class_logits, at, probe_uv, cfg: MappingConfig) -> jax.Array:
     """f32[N, K]: `e` above. class_logits f32[h, w, K]; at f32[N, P] the share of each probe's
     pixel at the probe's depth (0 off the image); probe_uv f32[N, P, 2]."""
-    prob = sample_probes(jax.nn.sigmoid(class_logits), probe_uv, cfg)      # N, P, K
+    prob = sample_at(jax.nn.sigmoid(class_logits), probe_uv, cfg.dense_sampling)  # N, P, K
     return jnp.max(at[..., None] * prob, axis=1)
 
 

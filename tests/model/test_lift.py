@@ -10,7 +10,8 @@ from escape_jax import mapping
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import cell_geometry
-from escape_jax.model.lift import cell_evidence, sample_probes
+from escape_jax.model.deform_attn import sample_at
+from escape_jax.model.lift import cell_evidence
 
 CFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
 
@@ -27,7 +28,7 @@ def test_probes_read_the_class_under_them_scaled_by_the_depth_share():
     e = np.asarray(cell_evidence(logits, at, uv, CFG))
     np.testing.assert_allclose(e[0, [2, 5]], [1.0, 0.25], atol=1e-4)
     assert e[1].max() < 1e-4                            # no share on the image, nothing off it
-    off = np.asarray(sample_probes(jnp.ones((4, 4, 1)), uv, CFG))[1, 1]
+    off = np.asarray(sample_at(jnp.ones((4, 4, 1)), uv))[1, 1]
     assert off == 0.0
 
 
