@@ -1,41 +1,59 @@
 #!/usr/bin/env bash
-# The agent's README figures (issue 21): each line's episodes go to runs/evaluate/<config>/,
+# The agent's README figures (issue 21): each line's episodes go to runs/evaluate/<name>/,
 # its metric JSON lines to runs/evaluate/<name>.metrics.jsonl. Re-running resumes.
 # Usage: bash experiments/agent.sh [STEP ...]   (default: every step, in order)
-# The full valid_seen run is the oracle's (820 episodes, the issue's speed goal). The other
-# oracle rows take an evenly spaced 200 (SUBSET=0 runs the whole split: about 1 h per 800
-# episodes on the quiet 2-core machine); `oracle_sub` scores the full run on those 200 (for
-# w/o AEP and goal-only beside it). escape's valid_seen row takes 80 episodes, the other
-# escape and gt-masks rows 40 (ESCAPE_EPISODES=N changes them all; 0: the whole split).
+# Every row runs on the whole split unless SUBSET=N (the oracle rows but the full valid_seen
+# one take N evenly spaced episodes; `oracle_sub` then scores the full run on those N) or
+# ESCAPE_EPISODES=N (the escape and gt-masks rows take N). SHARDS=N runs each row as N
+# processes side by side (`--shard i/N`, one XLA thread each) and merges them. The oracle rows
+# run at --batch 1: 64 oracle valid_seen episodes on the quiet 2-core machine took 147 s at B=1,
+# 252 s at B=16 (one process each), 127 s as two B=1 shards and 290 s as two B=16 shards.
 set -u
 cd "$(dirname "$0")/.."
-out=runs/evaluate
-mkdir -p "$out"
+root=runs/evaluate
+mkdir -p "$root"
+shards=${SHARDS:-1}
 run() {   # name, then escape evaluate's arguments
     local name=$1; shift
-    echo "== $name: escape evaluate $* ($(date -u +%FT%TZ))"
-    /usr/bin/time -f "%e s wall" escape evaluate "$@" --json > "$out/$name.metrics.jsonl" \
-        || echo "!! $name failed"
+    local out=$root/$name
+    echo "== $name: escape evaluate $* --out $out ($(date -u +%FT%TZ))"
+    if [ "$shards" = 1 ]; then
+        /usr/bin/time -f "%e s wall" escape evaluate "$@" --out "$out" --json \
+            > "$root/$name.metrics.jsonl" || echo "!! $name failed"
+        return
+    fi
+    local pids=() i
+    for ((i = 0; i < shards; i++)); do
+        XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" \
+            escape evaluate "$@" --out "$out" --shard "$i/$shards" 2> "$out.shard-$i.log" &
+        pids+=($!)
+    done
+    local ok=1 p
+    for p in "${pids[@]}"; do wait "$p" || ok=0; done
+    if [ $ok = 1 ]; then
+        escape evaluate merge "$out" --json > "$root/$name.metrics.jsonl" || echo "!! $name merge failed"
+    else
+        echo "!! $name: a shard failed"
+    fi
 }
-n=${SUBSET:-200}; sub=(); [ "$n" != 0 ] && sub=(--episodes "$n")
-m=${ESCAPE_EPISODES:-40}; few=(); [ "$m" != 0 ] && few=(--episodes "$m")
-m80=${ESCAPE_EPISODES:-80}; few80=(); [ "$m80" != 0 ] && few80=(--episodes "$m80")
-steps=${*:-"expert oracle oracle_sub noaep dev expert_dev goal goal_dev gt escape gt_dev escape_dev"}
+n=${SUBSET:-0}; sub=(); tag=""; [ "$n" != 0 ] && { sub=(--episodes "$n"); tag="-n$n"; }
+m=${ESCAPE_EPISODES:-0}; few=(); etag=""; [ "$m" != 0 ] && { few=(--episodes "$m"); etag="-n$m"; }
+steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev"}
 for s in $steps; do
     case $s in
-    expert)     run expert-valid_seen --split valid_seen --expert ;;
-    expert_dev) run expert-dev_unseen --split dev_unseen --expert ;;
-    oracle)     run oracle-valid_seen --split valid_seen --perception oracle --batch 16 --resume ;;
-    oracle_sub) run oracle-sub-valid_seen --split valid_seen --perception oracle "${sub[@]}" --batch 16 \
-                    --reuse runs/evaluate/valid_seen-oracle-steps-parser-s0 --resume ;;
-    noaep)      run oracle-noaep-valid_seen --split valid_seen --perception oracle --no-aep "${sub[@]}" --batch 16 --resume ;;
-    dev)        run oracle-dev_unseen --split dev_unseen --perception oracle "${sub[@]}" --batch 16 --resume ;;
-    goal)       run oracle-goal-valid_seen --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
-    goal_dev)   run oracle-goal-dev_unseen --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 16 --resume ;;
-    gt)         run gt-masks-valid_seen --split valid_seen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
-    escape)     run escape-valid_seen --split valid_seen --perception escape "${few80[@]}" --batch 8 --resume ;;
-    gt_dev)     run gt-masks-dev_unseen --split dev_unseen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
-    escape_dev) run escape-dev_unseen --split dev_unseen --perception escape "${few[@]}" --batch 8 --resume ;;
+    expert)     escape evaluate --split valid_seen --expert --json > "$root/expert-valid_seen.metrics.jsonl" ;;
+    expert_dev) escape evaluate --split dev_unseen --expert --json > "$root/expert-dev_unseen.metrics.jsonl" ;;
+    oracle)     run oracle-valid_seen --split valid_seen --perception oracle --batch 1 --resume ;;
+    oracle_sub) [ "$n" != 0 ] && run oracle-sub-valid_seen$tag --split valid_seen --perception oracle "${sub[@]}" \
+                    --batch 1 --reuse "$root/oracle-valid_seen" --resume ;;
+    noaep)      run oracle-noaep-valid_seen$tag --split valid_seen --perception oracle --no-aep "${sub[@]}" --batch 1 --resume ;;
+    dev)        run oracle-dev_unseen$tag --split dev_unseen --perception oracle "${sub[@]}" --batch 1 --resume ;;
+    goal)       run oracle-goal-valid_seen$tag --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 1 --resume ;;
+    goal_dev)   run oracle-goal-dev_unseen$tag --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 1 --resume ;;
+    gt)         run gt-masks-valid_seen$etag --split valid_seen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
+    escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" --batch 8 --resume ;;
+    gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
+    escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" --batch 8 --resume ;;
     *) echo "unknown step $s" ;;
     esac
 done
