@@ -29,8 +29,8 @@ def toy_data(tmp_path_factory):
 
 # Files that train in subprocesses or at length go first: with `-n 2 --dist loadfile` the last
 # file a worker takes sets the suite's tail.
-FIRST = ("tests/train/test_parallel.py", "tests/train/test_perception.py",
-         "tests/eval/test_perception.py")
+FIRST = ("tests/train/test_learnability.py", "tests/train/test_parallel.py",
+         "tests/train/test_perception.py", "tests/eval/test_perception.py")
 
 
 def pytest_collection_modifyitems(items):
