@@ -257,7 +257,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=int, default=None,
                     help="this many episodes spread evenly over the split (default: all)")
     ev.add_argument("--batch", type=int, default=8, help="episodes in lockstep")
-    ev.add_argument("--perception", default="escape", choices=("escape", "gt-masks", "oracle"))
+    ev.add_argument("--perception", default="escape",
+                    choices=("escape", "gt-masks", "film", "oracle"),
+                    help="what the agent sees through (agent/perception.py); film needs "
+                         "--perception-dir with a depth head")
     ev.add_argument("--instructions", default="steps", choices=("steps", "goal"))
     ev.add_argument("--language", default="parser", choices=("parser", "oracle"))
     ev.add_argument("--no-aep", action="store_true",

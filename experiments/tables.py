@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "escape")
+ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "film", "escape")
 FAILURES = ("language error", "object not found", "navigation collision",
             "interaction failure", "other")
 

@@ -20,6 +20,14 @@ Sources (`--perception`):
             grounding (upsampled to the frame, logit > 0), the reactive local monitor on the
             frame and the predicted map's egocentric crop; reads the RGB frame only.
   gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
+  film      the depth-projection baseline of FILM / CAPEAM / Prompter, which map without a
+            learned memory: each frame's predicted 2D semantics (every class's mask from its
+            class vector, argmax, lifted where its logit > 0) and predicted depth (the
+            expectation of the depth head's bins) lifted into the same grid exactly as the map
+            label is built, cumulative; masks from the same class logits; the monitor as
+            escape. Reads the RGB frame only; needs a checkpoint with a depth head and class
+            vectors (`escape train perception --set objective=image`), so that ESCAPE's
+            memory is compared with the simple mapper on the same backbone.
   oracle    the true depth and semantic image lifted into the same grid exactly as the map
             label is built (`sim.labels`), true masks, the true manipulable vector (which
             reads the world state: distances and what may be interacted with). The policy's
@@ -40,8 +48,9 @@ from flax import struct
 
 from escape_jax import categories as cat
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 
-SOURCES = ("escape", "gt-masks", "oracle")
+SOURCES = ("escape", "gt-masks", "film", "oracle")
 THRESHOLD = 0.5
 
 
@@ -95,6 +104,11 @@ class Perception:
     def gt_masks(self) -> bool:
         return self.name in ("oracle", "gt-masks")
 
+    @property
+    def lifts(self) -> bool:
+        """Its state is a lifted bool[G, G, 87] map rather than ESCAPE's Memory."""
+        return self.name in ("oracle", "film")
+
     def init(self, batch: int):
         """The perception state of `batch` fresh episodes."""
         one = self._fresh()
@@ -105,7 +119,7 @@ class Perception:
         return _set_lane(state, lane, self._fresh())
 
     def _fresh(self):
-        if self.is_oracle:
+        if self.lifts:
             return jnp.zeros((self.grid, self.grid, cat.NUM_CLASSES), bool)
         from escape_jax import mapping
         return mapping.init_memory(self.params["mapping"], self.params["mcfg"])
@@ -114,11 +128,18 @@ class Perception:
         """(state, View on the host) after one more frame per episode."""
         if self.is_oracle and world is None:
             raise ValueError("the oracle perception reads the world state: pass world=")
-        fn = _oracle_step(self.sim, self.cell) if self.is_oracle else _escape_step(
-            self.sim, self.params["mcfg"], self.params["moncfg"], self.cell, self.gt_masks)
-        state, view = fn(self.params_tree(), state, frames, jnp.asarray(poses, jnp.float32),
-                         jnp.asarray(last_ok, bool), jnp.asarray(classes, jnp.int32), world)
+        state, view = self._step_fn()(self.params_tree(), state, frames,
+                                      jnp.asarray(poses, jnp.float32), jnp.asarray(last_ok, bool),
+                                      jnp.asarray(classes, jnp.int32), world)
         return state, jax.device_get(view)
+
+    def _step_fn(self):
+        if self.is_oracle:
+            return _oracle_step(self.sim, self.cell)
+        p = self.params
+        if self.name == "film":
+            return _film_step(self.sim, p["mcfg"], p["moncfg"], self.cell)
+        return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks)
 
     def params_tree(self):
         if self.is_oracle:
@@ -131,13 +152,20 @@ def _set_lane(state, lane, one):
     return jax.tree.map(lambda a, b: a.at[lane].set(b), state, one)
 
 
+def _lift(m, semantic, instance, depth, pose, sim: SimConfig, cell: float):
+    """`m` with a frame's pixels of instance >= 0 lifted at the agent's dead-reckoned pose
+    (start frame: origin 0), exactly as the map label is built."""
+    from escape_jax.sim.labels import update_map_at
+    return update_map_at(m, semantic, instance, depth, pose[:2], pose[2], pose[3], jnp.zeros(2),
+                         sim, cell)
+
+
 @functools.lru_cache(maxsize=None)
 def _oracle_step(sim: SimConfig, cell: float):
-    from escape_jax.sim.labels import monitor_label, update_map_at
+    from escape_jax.sim.labels import monitor_label
 
     def one(m, frame, pose, classes, world):
-        m = update_map_at(m, frame.semantic, frame.instance, frame.depth, pose[:2], pose[2],
-                          pose[3], jnp.zeros(2), sim, cell)
+        m = _lift(m, frame.semantic, frame.instance, frame.depth, pose, sim, cell)
         manip = monitor_label(world, frame.instance, sim).astype(jnp.float32)
         return m, _summary(m.astype(jnp.float32), classes,
                            _true_masks(frame.semantic, classes), manip)
@@ -149,15 +177,39 @@ def _oracle_step(sim: SimConfig, cell: float):
     return jax.jit(step)
 
 
-@functools.lru_cache(maxsize=None)
-def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool):
-    from escape_jax import mapping
+def _manipulable(moncfg, cell: float):
+    """(monitor params, rgb, map probabilities f32[G, G, 87], pose) -> f32[87]: the shipped
+    monitor on the frame and the map's egocentric crop, as it was trained."""
     from escape_jax.model.esm import normalise_frame
     from escape_jax.model.monitor import Monitor
     from escape_jax.train.monitor import agent_crop
 
-    size = sim.resolution
     monitor = Monitor(width=moncfg.width)
+
+    def manip(params, rgb, probs, pose):
+        crop = agent_crop(probs, pose, moncfg.crop, cell)
+        x = normalise_frame(rgb, moncfg.image_size)
+        return jax.nn.sigmoid(monitor.apply(params, x[None], crop[None])[0])
+
+    return manip
+
+
+def _batched(one):
+    """The jitted batch step of `one(params, state, frame, pose, classes)`: RGB and pose
+    only (never the world)."""
+    def step(params, state, frames, poses, last_ok, classes, world):
+        del last_ok, world
+        return jax.vmap(lambda m, f, p, c: one(params, m, f, p, c))(state, frames, poses, classes)
+
+    return jax.jit(step)
+
+
+@functools.lru_cache(maxsize=None)
+def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool):
+    from escape_jax import mapping
+
+    size = sim.resolution
+    manipulable = _manipulable(moncfg, cell)
 
     def one(params, mem, frame, pose, classes):
         mem, out = mapping.mapping_step(params["mapping"], mem,
@@ -168,26 +220,77 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool):
         else:
             masks = mapping.grounding(params["mapping"], mem, out, jnp.maximum(classes, 0),
                                       size=size) > 0
-        crop = agent_crop(probs, pose, moncfg.crop, cell)
-        x = normalise_frame(frame.rgb, moncfg.image_size)
-        manip = jax.nn.sigmoid(monitor.apply(params["monitor"], x[None], crop[None])[0])
-        return mem, _summary(probs, classes, masks, manip)
+        return mem, _summary(probs, classes, masks,
+                             manipulable(params["monitor"], frame.rgb, probs, pose))
 
-    def step(params, state, frames, poses, last_ok, classes, world):
-        del last_ok, world
-        return jax.vmap(lambda m, f, p, c: one(params, m, f, p, c))(state, frames, poses, classes)
+    return _batched(one)
 
-    return jax.jit(step)
+
+def film_frame(params, mcfg, rgb, size: int):
+    """What FILM-style mapping reads off one RGB frame, at the frame's resolution `size`:
+    (class logits f32[87, S, S] from every class's vector and the 2D features, as the image
+    objective scores them; semantic i32[S, S] their argmax; lifted bool[S, S] where that
+    class's logit > 0; depth f32[S, S] the expected depth under the depth head's bins)."""
+    from escape_jax.mapping import upsample_masks
+    from escape_jax.model.depth import bin_centres
+    from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
+    from escape_jax.model.grounding import mask_logits
+    from escape_jax.model.heads import upsample
+
+    feat, depth_logits = EpisodicSpatialMemory(mcfg).apply(
+        params, normalise_frame(rgb, mcfg.image_size),
+        method=EpisodicSpatialMemory.pixels_and_depth)
+    logits = upsample_masks(mask_logits(params["params"]["grounder"]["class_embed"], feat), size)
+    semantic = jnp.argmax(logits, 0)
+    lifted = jnp.max(logits, 0) > 0
+    depth = jnp.sum(jax.nn.softmax(depth_logits, -1) * bin_centres(mcfg), -1, keepdims=True)
+    return logits, semantic, lifted, upsample(depth, (size, size))[..., 0]
+
+
+@functools.lru_cache(maxsize=None)
+def _film_step(sim: SimConfig, mcfg, moncfg, cell: float):
+    manipulable = _manipulable(moncfg, cell)
+
+    def one(params, m, frame, pose, classes):
+        logits, semantic, lifted, depth = film_frame(params["mapping"], mcfg, frame.rgb,
+                                                     sim.resolution)
+        m = _lift(m, semantic, jnp.where(lifted, 0, -1), depth, pose, sim, cell)
+        probs = m.astype(jnp.float32)
+        return m, _summary(probs, classes, logits[jnp.maximum(classes, 0)] > 0,
+                           manipulable(params["monitor"], frame.rgb, probs, pose))
+
+    return _batched(one)
+
+
+FILM_TRAINING = ("escape train perception --data DATA --workdir RUN --set objective=image "
+                 "--map-set depth_bins=16 --map-set class_embed=true")
+
+
+def check_film(perception_dir=None) -> None:
+    """A UserError unless the perception checkpoint (default: shipped, which has no depth
+    head) can serve the film source; reads its meta only."""
+    from escape_jax.eval.run_perception import perception_config
+
+    path, mcfg, _ = perception_config(perception_dir)
+    if not (mcfg.depth_bins and mcfg.class_embed):
+        raise UserError(
+            f"--perception film needs a perception checkpoint with a depth head and class "
+            f"vectors; {path} has depth_bins={mcfg.depth_bins}, class_embed={mcfg.class_embed}: "
+            f"train one with `{FILM_TRAINING}`, export it (`python -m escape_jax.train.export "
+            f"RUN --out DIR`) and pass --perception-dir DIR")
 
 
 def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None) -> Perception:
-    """A source by name; escape and gt-masks load the shipped (or given) checkpoints."""
+    """A source by name; escape, gt-masks and film load the shipped (or given) checkpoints
+    (film's must have a depth head and class vectors: `check_film`)."""
     if name not in SOURCES:
         raise ValueError(f"unknown perception {name!r}; known: {', '.join(SOURCES)}")
     if name == "oracle":
         return Perception(name, sim)
     from escape_jax.eval.run_perception import load_monitor, load_perception
 
+    if name == "film":
+        check_film(perception_dir)
     mparams, mcfg, _ = load_perception(perception_dir)
     monparams, moncfg = load_monitor(monitor_dir)
     return Perception(name, sim, mcfg.grid_size, mcfg.cell,

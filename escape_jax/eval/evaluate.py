@@ -54,6 +54,9 @@ class EvalConfig:
             path = getattr(self, name)
             if path is not None and not Path(path).exists():
                 raise FileNotFoundError(f"--{name.replace('_', '-')} {path}: no such folder")
+        if self.perception == "film":          # before any folder is written
+            from escape_jax.agent.perception import check_film
+            check_film(self.perception_dir)
 
     def default_out(self) -> Path:
         name = self.split if self.data is None else Path(self.data).stem

@@ -39,14 +39,20 @@ def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfi
     return out
 
 
-def load_perception(path=None):
-    """(params, MappingConfig, meta) of an exported perception checkpoint (default: shipped).
+def perception_config(path=None):
+    """(folder, MappingConfig, meta) of an exported perception checkpoint (default: shipped),
+    from its meta alone (no parameters read).
 
     The config samples with gathers whatever the run trained with (`dense_sampling` gives the
     same numbers; the gather's forward is the faster one)."""
     path = Path(path) if path else SHIPPED / "perception_cpu"
     meta = read_meta(path)
-    mcfg = dataclasses.replace(MappingConfig(**meta["mapping"]), dense_sampling=False)
+    return path, dataclasses.replace(MappingConfig(**meta["mapping"]), dense_sampling=False), meta
+
+
+def load_perception(path=None):
+    """(params, MappingConfig, meta) of an exported perception checkpoint (default: shipped)."""
+    path, mcfg, meta = perception_config(path)
     params, _ = load_params(path, mapping.init_params(0, mcfg))
     return params, mcfg, meta
 

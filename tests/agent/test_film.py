@@ -1,0 +1,158 @@
+"""The film source: predicted 2D semantics and depth lifted exactly as the map label is."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from escape_jax import categories as cat
+from escape_jax import mapping
+from escape_jax.agent import perception as P
+from escape_jax.errors import UserError
+from escape_jax.model.config import MappingConfig
+from escape_jax.model.depth import bin_centres
+from escape_jax.sim.env import Env
+from escape_jax.sim.labels import update_map_at
+from escape_jax.train.config import MonitorTrainConfig
+from escape_jax.train.monitor import compiled_monitor
+from tests.sim.helpers import CFG, kitchen_state
+
+MCFG = MappingConfig.tiny(depth_bins=8, class_embed=True)
+MONCFG = MonitorTrainConfig.tiny()
+FRIDGE = cat.CLASS_ID["Fridge"]
+POSES = np.array([[0.0, 0.0, 0.0, 30.0], [0.5, -0.25, 90.0, 0.0]], np.float32)
+
+
+@pytest.fixture(scope="module")
+def params():
+    return {"mapping": mapping.init_params(0, MCFG), "mcfg": MCFG,
+            "monitor": compiled_monitor(MONCFG)[2](0).params, "moncfg": MONCFG}
+
+
+@pytest.fixture(scope="module")
+def frames():
+    states = [kitchen_state()[0], kitchen_state((1.5, 2.0), yaw=90, horizon=0)[0]]
+    return Env(CFG).render_batch(jax.tree.map(lambda *x: jnp.stack(x), *states))
+
+
+def source(params, mapping_params=None):
+    p = params if mapping_params is None else {**params, "mapping": mapping_params}
+    return P.Perception("film", CFG, MCFG.grid_size, MCFG.cell, p)
+
+
+def forced(net, fridge: float, others: float, depth_bin: int = 1):
+    """Params whose 2D features are one vector everywhere: FRIDGE's class logit is 4 * fridge,
+    every other class's 4 * others, and the depth head puts all its mass on `depth_bin`."""
+    net = jax.tree.map(lambda a: a, net)               # a copy to edit
+    p = net["params"]
+    d = MCFG.mask_dim
+    p["pixel_head"]["conv2"] = {"kernel": jnp.zeros((1, 1, d, d)), "bias": jnp.ones(d)}
+    table = others * jnp.ones((cat.NUM_CLASSES, d))
+    p["grounder"]["class_embed"] = table.at[FRIDGE].set(fridge)
+    p["depth_head"]["conv2"] = {"kernel": jnp.zeros((1, 1, MCFG.embed_dim, MCFG.depth_bins)),
+                                "bias": 50.0 * jax.nn.one_hot(depth_bin, MCFG.depth_bins)}
+    return net
+
+
+def test_one_batched_step_gives_a_view_and_reads_rgb_and_pose_only(params, frames):
+    src = source(params)
+    state = src.init(2)
+    classes = np.array([[FRIDGE, 0, -1], [3, -1, -1]], np.int32)
+    state, view = src.step(state, frames, POSES, np.ones(2, bool), classes, None)
+    g, s = MCFG.grid_size, CFG.resolution
+    assert state.shape == (2, g, g, cat.NUM_CLASSES) and state.dtype == bool
+    assert view.navigable.shape == view.obstacle.shape == view.top.shape == (2, g, g)
+    assert view.class_map.shape == (2, 3, g, g) and view.masks.shape == (2, 3, s, s)
+    assert view.manipulable.shape == (2, cat.NUM_CLASSES)
+    assert not view.masks[0, 2].any() and not view.class_map[1, 1:].any()
+    # the truth in the frame is never read: scrambling it changes nothing
+    fake = frames.replace(semantic=jnp.zeros_like(frames.semantic),
+                          instance=jnp.full_like(frames.instance, -1),
+                          depth=jnp.ones_like(frames.depth))
+    state2, view2 = src.step(src.init(2), fake, POSES, np.ones(2, bool), classes, None)
+    assert np.array_equal(state, state2)
+    assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(view),
+                                                     jax.tree.leaves(view2)))
+
+
+def test_the_lifted_map_is_the_labels_lifting_of_the_predictions(params, frames):
+    """Everywhere FRIDGE at the centre of depth bin 1 (1.125 m): the map is `update_map_at`
+    of exactly that; the masks are the class logits > 0; with every logit < 0 nothing is
+    lifted, though the argmax still picks a class."""
+    src = source(params, forced(params["mapping"], 1.0, -1.0))
+    classes = np.array([[FRIDGE, 5, -1]] * 2, np.int32)
+    state, view = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    s = CFG.resolution
+    depth = jnp.full((s, s), bin_centres(MCFG)[1])
+    for i in range(2):
+        want = update_map_at(jnp.zeros_like(state[i]), jnp.full((s, s), FRIDGE),
+                             jnp.zeros((s, s), jnp.int32), depth, POSES[i, :2], POSES[i, 2],
+                             POSES[i, 3], jnp.zeros(2), CFG, MCFG.cell)
+        assert want.any() and np.array_equal(state[i], want)
+    assert view.masks[:, 0].all() and not view.masks[:, 1].any()
+    assert np.array_equal(view.class_map[:, 0], state[..., FRIDGE].astype(np.float32))
+    assert np.all(view.top[state[..., FRIDGE]] == FRIDGE)
+
+    none = source(params, forced(params["mapping"], -1.0, -0.5))
+    state, view = none.step(none.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    assert not state.any() and not view.masks.any()
+
+
+def test_the_map_is_cumulative(params, frames):
+    src = source(params, forced(params["mapping"], 1.0, -1.0))
+    classes = np.full((2, 3), -1, np.int32)
+    first, _ = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    turned = POSES + np.array([0.25, 0.0, 90.0, 0.0], np.float32)
+    second, _ = src.step(first, frames, turned, np.ones(2, bool), classes, None)
+    assert np.all(second | ~first)                      # no cell cleared
+    assert second.sum() > first.sum()                   # and the new frame added some
+    fresh = src.reset(second, 0)
+    assert not fresh[0].any() and np.array_equal(fresh[1], second[1])
+
+
+def _export(tmp_path, name, params, meta):
+    from escape_jax.train.checkpoint import Checkpointer, export_params
+    from escape_jax.train.perception import TrainState
+
+    state = TrainState(step=jnp.int32(0), params=params, opt_state=jnp.zeros(()))
+    ck = Checkpointer(tmp_path / f"{name}-run")
+    ck.save(1, state, meta)
+    ck.close()
+    return export_params(tmp_path / f"{name}-run", tmp_path / name, state)
+
+
+def test_load_needs_a_depth_head_and_class_vectors(params, tmp_path, capsys, monkeypatch):
+    from escape_jax import cli
+
+    with pytest.raises(UserError, match="depth head") as e:      # the shipped checkpoint
+        P.load("film", CFG)
+    assert P.FILM_TRAINING in str(e.value) and "\n" not in str(e.value)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["evaluate", "--perception", "film"]) == 2    # one line, nothing written
+    err = capsys.readouterr().err.strip()
+    assert "--map-set depth_bins=16" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+    plain = MappingConfig.tiny(class_embed=True)
+    bare = _export(tmp_path, "nodepth", mapping.init_params(0, plain),
+                   {"kind": "perception", "mapping": dataclasses.asdict(plain)})
+    with pytest.raises(UserError, match="depth_bins=0"):
+        P.load("film", CFG, bare)
+
+    good = _export(tmp_path, "depth", params["mapping"],
+                   {"kind": "perception", "mapping": dataclasses.asdict(MCFG)})
+    mon = _export(tmp_path, "monitor", params["monitor"],
+                  {"kind": "monitor", "train": dataclasses.asdict(MONCFG)})
+    src = P.load("film", CFG, good, mon)
+    assert (src.name, src.grid, src.lifts, src.is_oracle, src.gt_masks) == (
+        "film", MCFG.grid_size, True, False, False)
+    assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(src.params["mapping"]),
+                                                     jax.tree.leaves(params["mapping"])))
+
+    a = cli.build_parser().parse_args(["evaluate", "--perception", "film"])
+    assert a.perception == "film"
+    choices = next(x.choices for x in cli.build_parser()._subparsers._group_actions[0]
+                   .choices["evaluate"]._actions if x.dest == "perception")
+    assert tuple(choices) == P.SOURCES
