@@ -5,9 +5,10 @@
 # Every row runs on the whole split unless SUBSET=N (the oracle rows but the full valid_seen
 # one take N evenly spaced episodes; `oracle_sub` then scores the full run on those N) or
 # ESCAPE_EPISODES=N (the escape and gt-masks rows take N). SHARDS=N runs each row as N
-# processes side by side (`--shard i/N`, one XLA thread each) and merges them. The oracle rows
-# run at --batch 1: 64 oracle valid_seen episodes on the quiet 2-core machine took 147 s at B=1,
-# 252 s at B=16 (one process each), 127 s as two B=1 shards and 290 s as two B=16 shards.
+# processes side by side (`--shard i/N`, one XLA thread each) and merges them. Every row runs
+# at --batch 1: on the quiet 2-core machine, 64 oracle valid_seen episodes took 147 s at B=1,
+# 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16 shards; 32 escape episodes
+# 129 s at B=8 and 113 s as two B=1 shards (2026-12-20).
 set -u
 cd "$(dirname "$0")/.."
 root=runs/evaluate
@@ -50,10 +51,10 @@ for s in $steps; do
     dev)        run oracle-dev_unseen$tag --split dev_unseen --perception oracle "${sub[@]}" --batch 1 --resume ;;
     goal)       run oracle-goal-valid_seen$tag --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 1 --resume ;;
     goal_dev)   run oracle-goal-dev_unseen$tag --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 1 --resume ;;
-    gt)         run gt-masks-valid_seen$etag --split valid_seen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
-    escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" --batch 8 --resume ;;
-    gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" --batch 8 --resume ;;
-    escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" --batch 8 --resume ;;
+    gt)         run gt-masks-valid_seen$etag --split valid_seen --perception gt-masks "${few[@]}" --batch 1 --resume ;;
+    escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" --batch 1 --resume ;;
+    gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" --batch 1 --resume ;;
+    escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" --batch 1 --resume ;;
     *) echo "unknown step $s" ;;
     esac
 done
