@@ -14,8 +14,9 @@ cd "$(dirname "$0")/.."
 root=runs/evaluate
 mkdir -p "$root"
 shards=${SHARDS:-1}
-run() {   # name, then escape evaluate's arguments
+run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resume)
     local name=$1; shift
+    set -- "$@" --batch 1 --resume
     local out=$root/$name
     echo "== $name: escape evaluate $* --out $out ($(date -u +%FT%TZ))"
     if [ "$shards" = 1 ]; then
@@ -44,17 +45,17 @@ for s in $steps; do
     case $s in
     expert)     escape evaluate --split valid_seen --expert --json > "$root/expert-valid_seen.metrics.jsonl" ;;
     expert_dev) escape evaluate --split dev_unseen --expert --json > "$root/expert-dev_unseen.metrics.jsonl" ;;
-    oracle)     run oracle-valid_seen --split valid_seen --perception oracle --batch 1 --resume ;;
+    oracle)     run oracle-valid_seen --split valid_seen --perception oracle ;;
     oracle_sub) [ "$n" != 0 ] && run oracle-sub-valid_seen$tag --split valid_seen --perception oracle "${sub[@]}" \
-                    --batch 1 --reuse "$root/oracle-valid_seen" --resume ;;
-    noaep)      run oracle-noaep-valid_seen$tag --split valid_seen --perception oracle --no-aep "${sub[@]}" --batch 1 --resume ;;
-    dev)        run oracle-dev_unseen$tag --split dev_unseen --perception oracle "${sub[@]}" --batch 1 --resume ;;
-    goal)       run oracle-goal-valid_seen$tag --split valid_seen --perception oracle --instructions goal "${sub[@]}" --batch 1 --resume ;;
-    goal_dev)   run oracle-goal-dev_unseen$tag --split dev_unseen --perception oracle --instructions goal "${sub[@]}" --batch 1 --resume ;;
-    gt)         run gt-masks-valid_seen$etag --split valid_seen --perception gt-masks "${few[@]}" --batch 1 --resume ;;
-    escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" --batch 1 --resume ;;
-    gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" --batch 1 --resume ;;
-    escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" --batch 1 --resume ;;
+                    --reuse "$root/oracle-valid_seen" ;;
+    noaep)      run oracle-noaep-valid_seen$tag --split valid_seen --perception oracle --no-aep "${sub[@]}" ;;
+    dev)        run oracle-dev_unseen$tag --split dev_unseen --perception oracle "${sub[@]}" ;;
+    goal)       run oracle-goal-valid_seen$tag --split valid_seen --perception oracle --instructions goal "${sub[@]}" ;;
+    goal_dev)   run oracle-goal-dev_unseen$tag --split dev_unseen --perception oracle --instructions goal "${sub[@]}" ;;
+    gt)         run gt-masks-valid_seen$etag --split valid_seen --perception gt-masks "${few[@]}" ;;
+    escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" ;;
+    gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" ;;
+    escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" ;;
     *) echo "unknown step $s" ;;
     esac
 done
