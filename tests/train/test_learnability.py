@@ -4,9 +4,9 @@ grid origin moved by random whole cells at every step, so that neither a cell's 
 pose can say where the floor is. A short `train()` run must reach a Floor IoU at least 0.2
 higher with the real frames than with black ones, which can only learn the average layout.
 
-Measured 2026-12-20 (shared machine): 0.718 real against 0.449 black (seed 1: 0.713 / 0.462);
-at lr 3e-3, 60 / 150 / 300 / 500 steps gave 0.519 / 0.596 / 0.683 / 0.720 real against about
-0.46 black. With four copies of ONE window, black frames fit about as well as real ones
+Measured 2026-12-20: 0.720 real against 0.463 black as the suite runs it (XLA optimisations
+off); with them on 0.718 / 0.449 (seed 1: 0.713 / 0.462), and at lr 3e-3 60 / 150 / 300 /
+500 steps gave 0.519 / 0.596 / 0.683 / 0.720 real against about 0.46 black. With four copies of ONE window, black frames fit about as well as real ones
 (0.476 / 0.459 at 60 steps): the pose alone then says where the floor is. docs/training.md,
 "Does the memory read the frames?"."""
 
