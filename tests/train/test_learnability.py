@@ -6,9 +6,10 @@ higher with the real frames than with black ones, which can only learn the avera
 
 Measured 2026-12-20: 0.720 real against 0.463 black as the suite runs it (XLA optimisations
 off); with them on 0.718 / 0.449 (seed 1: 0.713 / 0.462), and at lr 3e-3 60 / 150 / 300 /
-500 steps gave 0.519 / 0.596 / 0.683 / 0.720 real against about 0.46 black. With four copies of ONE window, black frames fit about as well as real ones
-(0.476 / 0.459 at 60 steps): the pose alone then says where the floor is. docs/training.md,
-"Does the memory read the frames?"."""
+500 steps gave 0.519 / 0.596 / 0.683 / 0.720 real against about 0.46 black. With four
+copies of ONE window, black frames fit about as well as real ones (0.476 / 0.459 at 60
+steps): the pose alone then says where the floor is. docs/training.md, "Does the memory read
+the frames?"."""
 
 import dataclasses
 
