@@ -161,16 +161,52 @@ def cmd_alfred_collect(a) -> int:
                         layouts=a.layouts, every=a.every, procedural=a.procedural)
 
 
-def cmd_train_perception(a) -> int:
+def _perception_configs(a, train_sets: dict | None = None, map_sets: dict | None = None):
+    """(PerceptionTrainConfig, MappingConfig) of the preset, `train_sets` forced over --set,
+    `map_sets` defaults under --map-set."""
     from escape_jax.config import parse_overrides
     from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import PerceptionTrainConfig, preset
+
+    cfg = preset(PerceptionTrainConfig, a.preset,
+                 **{**parse_overrides(PerceptionTrainConfig, a.set), **(train_sets or {})})
+    mcfg = MappingConfig.preset(cfg.mapping,
+                                **{**(map_sets or {}), **parse_overrides(MappingConfig, a.map_set)})
+    return cfg, mcfg
+
+
+def _train_perception(a, cfg, mcfg) -> None:
     from escape_jax.train.perception import train
 
-    cfg = preset(PerceptionTrainConfig, a.preset, **parse_overrides(PerceptionTrainConfig, a.set))
-    mcfg = MappingConfig.preset(cfg.mapping, **parse_overrides(MappingConfig, a.map_set))
     train(cfg, a.data, a.workdir, resume=a.resume, mcfg=mcfg, stop_after=a.stop_after)
+
+
+def cmd_train_perception(a) -> int:
+    _train_perception(a, *_perception_configs(a))
     print(f"trained perception ({a.preset}) in {a.workdir}")
+    return 0
+
+
+FILM_MAP = {"depth_bins": 16, "depth_max": 8.0, "class_embed": True}  # `escape train film` adds
+
+
+def cmd_train_film(a) -> int:
+    """The FILM-style mapper's 2D semantic head and depth head: the image objective on single
+    frames with a depth head and class vectors, exported for `--perception film`."""
+    from escape_jax.train.export import export
+
+    for pair in a.set or []:
+        if pair.startswith("objective=") and pair != "objective=image":
+            raise UserError("escape train film trains the image objective (2D semantics and "
+                            "depth on single frames): drop --set objective=...")
+    cfg, mcfg = _perception_configs(a, {"objective": "image"}, FILM_MAP)
+    if not (mcfg.depth_bins and mcfg.class_embed):
+        raise UserError("the film mapper needs a depth head and class vectors: keep "
+                        "depth_bins > 0 and class_embed=true")
+    _train_perception(a, cfg, mcfg)
+    out = export(a.workdir, a.export or Path(a.workdir) / "export")
+    print(f"trained film ({a.preset}) in {a.workdir}, exported to {out}: "
+          f"escape evaluate --perception film --perception-dir {out}")
     return 0
 
 
@@ -198,8 +234,8 @@ def cmd_eval_perception(a) -> int:
     from escape_jax.eval.run_perception import main as eval_main
 
     return eval_main(split=a.split, data=a.data, layouts=a.layouts, limit=a.limit,
-                     as_json=a.json, perception=a.perception, monitor=a.monitor,
-                     frames=a.frames, control=a.control)
+                     as_json=a.json, perception=a.perception_dir, monitor=a.monitor,
+                     frames=a.frames, control=a.control, source=a.perception)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -316,7 +352,11 @@ def build_parser() -> argparse.ArgumentParser:
     et.set_defaults(fn=cmd_eval_templates)
     epc = ev.add_parser("perception", help="map mIoU, image mIoU and monitor precision/recall")
     _data_args(epc, limit_default=PERCEPTION_TRAJECTORIES)
-    epc.add_argument("--perception", default=None, help="params folder (default: shipped)")
+    epc.add_argument("--perception", default="escape", choices=("escape", "film"),
+                     help="how the checkpoint maps: ESCAPE's memory, or the FILM-style "
+                          "depth-projection of its 2D semantics and depth head")
+    epc.add_argument("--perception-dir", default=None,
+                     help="perception checkpoint folder (default: shipped)")
     epc.add_argument("--monitor", default=None,
                      help="params folder (default: shipped; 'none' skips the monitor)")
     epc.add_argument("--frames", type=int, default=32, help="frames scanned per trajectory")
@@ -338,8 +378,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="train only this part of the recipe (repeatable): '.' the two-mode "
                          "parser, member_1, member_2, goal, goal_1 .. goal_5")
     tp.set_defaults(fn=cmd_train_parser)
-    for name, fn in (("perception", cmd_train_perception), ("monitor", cmd_train_monitor)):
-        t = tr.add_parser(name, help=f"train the {name} model on a collected dataset")
+    for name, fn, what in (
+            ("perception", cmd_train_perception, "the perception model"),
+            ("film", cmd_train_film, "the FILM-style baseline's 2D semantic and depth heads "
+                                     "(image objective) and export it"),
+            ("monitor", cmd_train_monitor, "the monitor")):
+        t = tr.add_parser(name, help=f"train {what} on a collected dataset")
         t.add_argument("--preset", default="cpu", help="tiny, cpu or paper")
         t.add_argument("--data", required=True, help="dataset folder (escape alfred collect)")
         t.add_argument("--workdir", required=True)
@@ -348,9 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="end after this step (checkpointed) although the schedule runs on")
         t.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a config field (repeatable)")
-        if name == "perception":
+        if name != "monitor":
             t.add_argument("--map-set", action="append", metavar="KEY=VALUE",
                            help="override a field of the mapping preset (repeatable)")
+        if name == "film":
+            t.add_argument("--export", default=None, metavar="DIR",
+                           help="where to export the trained parameters (default WORKDIR/export)")
         if name == "monitor":
             t.add_argument("--perception", default=None,
                            help="perception params folder whose maps feed the monitor "

@@ -81,6 +81,6 @@ if [ "${STAGE10:-0}" = 1 ]; then
   python -m escape_jax.train.export runs/monitor_cpu10 --out runs/monitor_cpu_stage10
   for s in valid_seen dev_unseen; do
     escape eval perception --data runs/data/$s --split $s --json \
-      --perception runs/perception_cpu_stage10 --monitor runs/monitor_cpu_stage10
+      --perception-dir runs/perception_cpu_stage10 --monitor runs/monitor_cpu_stage10
   done
 fi

@@ -31,7 +31,7 @@ stage runs/lift_b runs/lift_stage_a runs/lift_stage_b \
   ${STOP_B:+--stop-after $STOP_B}      # the 2026-12-18 run: STOP_B=40
 for ck in runs/lift_stage_a runs/lift_stage_b; do
   for control in none black; do
-    escape eval perception --data runs/data/dev_unseen --perception $ck --monitor none \
+    escape eval perception --data runs/data/dev_unseen --perception-dir $ck --monitor none \
       --control $control --json > $ck/dev_unseen-$control.jsonl
   done
 done

@@ -20,6 +20,6 @@ if [ ! -f runs/perception_cpu_stage9p/meta.json ]; then
 fi
 for s in dev_unseen valid_seen; do
   for p in runs/perception_cpu_stage9 runs/perception_cpu_stage9p; do
-    escape eval perception --data runs/data/$s --split $s --json --perception $p --monitor none
+    escape eval perception --data runs/data/$s --split $s --json --perception-dir $p --monitor none
   done
 done

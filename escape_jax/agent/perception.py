@@ -26,8 +26,8 @@ Sources (`--perception`):
             expectation of the depth head's bins) lifted into the same grid exactly as the map
             label is built, cumulative; masks from the same class logits; the monitor as
             escape. Reads the RGB frame only; needs a checkpoint with a depth head and class
-            vectors (`escape train perception --set objective=image`), so that ESCAPE's
-            memory is compared with the simple mapper on the same backbone.
+            vectors (`escape train film`), so that ESCAPE's memory is compared with the
+            simple mapper on the same backbone.
   oracle    the true depth and semantic image lifted into the same grid exactly as the map
             label is built (`sim.labels`), true masks, the true manipulable vector (which
             reads the world state: distances and what may be interacted with). The policy's
@@ -152,7 +152,7 @@ def _set_lane(state, lane, one):
     return jax.tree.map(lambda a, b: a.at[lane].set(b), state, one)
 
 
-def _lift(m, semantic, instance, depth, pose, sim: SimConfig, cell: float):
+def lift_frame(m, semantic, instance, depth, pose, sim: SimConfig, cell: float):
     """`m` with a frame's pixels of instance >= 0 lifted at the agent's dead-reckoned pose
     (start frame: origin 0), exactly as the map label is built."""
     from escape_jax.sim.labels import update_map_at
@@ -165,7 +165,7 @@ def _oracle_step(sim: SimConfig, cell: float):
     from escape_jax.sim.labels import monitor_label
 
     def one(m, frame, pose, classes, world):
-        m = _lift(m, frame.semantic, frame.instance, frame.depth, pose, sim, cell)
+        m = lift_frame(m, frame.semantic, frame.instance, frame.depth, pose, sim, cell)
         manip = monitor_label(world, frame.instance, sim).astype(jnp.float32)
         return m, _summary(m.astype(jnp.float32), classes,
                            _true_masks(frame.semantic, classes), manip)
@@ -232,10 +232,9 @@ def film_frame(params, mcfg, rgb, size: int):
     objective scores them; semantic i32[S, S] their argmax; lifted bool[S, S] where that
     class's logit > 0; depth f32[S, S] the expected depth under the depth head's bins)."""
     from escape_jax.mapping import upsample_masks
-    from escape_jax.model.depth import bin_centres
+    from escape_jax.model.depth import expected_depth
     from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
     from escape_jax.model.grounding import mask_logits
-    from escape_jax.model.heads import upsample
 
     feat, depth_logits = EpisodicSpatialMemory(mcfg).apply(
         params, normalise_frame(rgb, mcfg.image_size),
@@ -243,8 +242,7 @@ def film_frame(params, mcfg, rgb, size: int):
     logits = upsample_masks(mask_logits(params["params"]["grounder"]["class_embed"], feat), size)
     semantic = jnp.argmax(logits, 0)
     lifted = jnp.max(logits, 0) > 0
-    depth = jnp.sum(jax.nn.softmax(depth_logits, -1) * bin_centres(mcfg), -1, keepdims=True)
-    return logits, semantic, lifted, upsample(depth, (size, size))[..., 0]
+    return logits, semantic, lifted, expected_depth(depth_logits, mcfg, size)
 
 
 @functools.lru_cache(maxsize=None)
@@ -254,7 +252,7 @@ def _film_step(sim: SimConfig, mcfg, moncfg, cell: float):
     def one(params, m, frame, pose, classes):
         logits, semantic, lifted, depth = film_frame(params["mapping"], mcfg, frame.rgb,
                                                      sim.resolution)
-        m = _lift(m, semantic, jnp.where(lifted, 0, -1), depth, pose, sim, cell)
+        m = lift_frame(m, semantic, jnp.where(lifted, 0, -1), depth, pose, sim, cell)
         probs = m.astype(jnp.float32)
         return m, _summary(probs, classes, logits[jnp.maximum(classes, 0)] > 0,
                            manipulable(params["monitor"], frame.rgb, probs, pose))
@@ -262,8 +260,7 @@ def _film_step(sim: SimConfig, mcfg, moncfg, cell: float):
     return _batched(one)
 
 
-FILM_TRAINING = ("escape train perception --data DATA --workdir RUN --set objective=image "
-                 "--map-set depth_bins=16 --map-set class_embed=true")
+FILM_TRAINING = "escape train film --data DATA --workdir RUN"   # exports to RUN/export
 
 
 def check_film(perception_dir=None) -> None:
@@ -276,8 +273,7 @@ def check_film(perception_dir=None) -> None:
         raise UserError(
             f"--perception film needs a perception checkpoint with a depth head and class "
             f"vectors; {path} has depth_bins={mcfg.depth_bins}, class_embed={mcfg.class_embed}: "
-            f"train one with `{FILM_TRAINING}`, export it (`python -m escape_jax.train.export "
-            f"RUN --out DIR`) and pass --perception-dir DIR")
+            f"train one with `{FILM_TRAINING}` and pass --perception-dir RUN/export")
 
 
 def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None) -> Perception:

@@ -6,7 +6,15 @@
 * Image mIoU: for each frame and each class present in its true semantic image, the grounding
   mask (sigmoid > 0.5, at the frame's resolution) against the class's true mask; summed per
   class, averaged over classes. These are the paper's Table 3 measures.
+* Depth (a checkpoint with a depth head): the expected depth of the predicted bins at the
+  frame's resolution against the simulator's, AbsRel = mean |d' - d| / d and delta < 1.25 =
+  the share of pixels with max(d'/d, d/d') < 1.25, over every pixel of every evaluated frame
+  (true depths beyond the head's `depth_max` count as they are).
 * Monitor: per (frame, class) decisions against the monitor labels; precision, recall and F1.
+
+`source="film"` scores the FILM-style depth-projection mapper on the same checkpoint: its map
+is each frame's predicted semantics lifted at the predicted depth, cumulative, its masks the
+class logits' (`agent.perception.film_frame`).
 
 Each trajectory is scanned from its first frame (the memory starts empty, as in an episode) for
 at most `frames` frames; its map label is rendered at the model's input size, as in training.
@@ -36,29 +44,57 @@ def _miou(inter: np.ndarray, union: np.ndarray) -> float:
     return float(np.mean(inter[ok] / union[ok])) if ok.any() else 0.0
 
 
+SOURCES = ("escape", "film")
+
+
 @functools.lru_cache(maxsize=8)
-def make_episode_eval(mcfg: MappingConfig):
-    """Jitted (params, rgb[T], pose[T], map_label[T], semantic[T], valid[T]) -> per-class sums,
-    compiled once per process and config."""
+def make_episode_eval(mcfg: MappingConfig, source: str = "escape"):
+    """Jitted (params, rgb[T], pose[T], map_label[T], semantic[T], depth[T], valid[T]) ->
+    per-class sums and depth sums, compiled once per process, config and source.
+
+    "escape" scans `mapping_step` over the memory (masks from memory-driven grounding);
+    "film" lifts each frame's predicted semantics and depth into a cumulative map exactly as
+    the label is built (`agent.perception.film_frame`; masks from the class logits)."""
+    from escape_jax.agent.perception import film_frame, lift_frame
+    from escape_jax.model.depth import depth_scores, expected_depth
+
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
     k = cat.NUM_CLASSES
+    sim = SimConfig.default(resolution=mcfg.image_size)
 
-    def run(params, rgb, pose, map_label, semantic, valid):
-        mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
+    def predict(params, state, frame, pose, size):
+        """(state, map bool[G, G, 87], masks bool[87, S, S], depth f32[S, S] or None)."""
+        if source == "film":
+            logits, semantic, lifted, depth = film_frame(params, mcfg, frame, size)
+            state = lift_frame(state, semantic, jnp.where(lifted, 0, -1), depth, pose, sim,
+                               mcfg.cell)
+            return state, state, logits > 0, depth
+        state, out = mapping.mapping_step(params, state, mapping.Observation(rgb=frame, pose=pose))
+        masks = mapping.grounding(params, state, out, jnp.arange(k), size=size) > 0
+        depth = (None if out.depth_logits is None
+                 else expected_depth(out.depth_logits, mcfg, size))
+        return state, out.map_logits > 0, masks, depth
 
-        def body(mem, xs):
-            frame, p, ml, sem, ok = xs
-            mem, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=frame, pose=p))
-            pred = out.map_logits > 0
+    def run(params, rgb, pose, map_label, semantic, depth, valid):
+        if source == "film":
+            state = jnp.zeros((mcfg.grid_size, mcfg.grid_size, k), bool)
+        else:
+            state = mapping.init_memory(params, mcfg, (0.0, 0.0))
+
+        def body(state, xs):
+            frame, p, ml, sem, d, ok = xs
+            state, pred, masks, dpred = predict(params, state, frame, p, sem.shape[0])
             mi = jnp.sum(pred & ml, (0, 1)) * ok
             mu = jnp.sum(pred | ml, (0, 1)) * ok
-            masks = mapping.grounding(params, mem, out, jnp.arange(k), size=sem.shape[0]) > 0
             truth = sem[None] == jnp.arange(k)[:, None, None]
             present = jnp.any(truth, (1, 2)) & ok
             ii = jnp.sum(masks & truth, (1, 2)) * present
             iu = jnp.sum(masks | truth, (1, 2)) * present
-            return mem, (mi, mu, ii, iu)
+            ds = jnp.zeros(3) if dpred is None else depth_scores(dpred, d, ok)
+            return state, (mi, mu, ii, iu, ds)
 
-        _, sums = jax.lax.scan(body, mem, (rgb, pose, map_label, semantic, valid))
+        _, sums = jax.lax.scan(body, state, (rgb, pose, map_label, semantic, depth, valid))
         return jax.tree.map(lambda x: x.sum(0), sums)
 
     return jax.jit(run)
@@ -74,8 +110,11 @@ def default_shift(mcfg: MappingConfig) -> int:
 
 def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32,
                         limit: int | None = None, quiet: bool = False, control: str = "none",
-                        shift_cells: int | None = None, seed: int = 0) -> dict:
-    """Map and image mIoU (and Floor IoU) of `params` over the trajectories of a dataset.
+                        shift_cells: int | None = None, seed: int = 0,
+                        source: str = "escape") -> dict:
+    """Map and image mIoU (and Floor IoU) of `params` over the trajectories of a dataset, read
+    by `source` (`make_episode_eval`); with a depth head, also the predicted depth's AbsRel and
+    delta < 1.25 against the simulator's (None without one).
 
     `control` scores the same model without what it should read: "black" feeds black frames
     (same poses), "shift" moves each trajectory's grid origin by random whole cells (up to
@@ -91,9 +130,9 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
     sim = SimConfig.default(resolution=mcfg.image_size)
     render = batched_renderer(sim)
     labeller = window_labeller(sim, mcfg.grid_size, mcfg.cell)
-    run = make_episode_eval(mcfg)
+    run = make_episode_eval(mcfg, source)
     k = cat.NUM_CLASSES
-    acc = [np.zeros(k) for _ in range(4)]
+    acc = [np.zeros(k) for _ in range(4)] + [np.zeros(3)]
     n = len(ds) if limit is None else min(limit, len(ds))
     reach = default_shift(mcfg) if shift_cells is None else shift_cells
     with Progress(n, "eval perception", quiet=quiet) as bar:
@@ -105,16 +144,21 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
             w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render, labeller,
                                  shifts=shifts)
             w = black_frames(w) if "black" in parts else w
-            arr = {key: w[key][0] for key in ("rgb", "pose", "map_label", "semantic")}
+            arr = {key: w[key][0] for key in ("rgb", "pose", "map_label", "semantic", "depth")}
             valid = np.arange(frames) < t
-            sums = run(params, arr["rgb"], arr["pose"], arr["map_label"], arr["semantic"], valid)
+            sums = run(params, arr["rgb"], arr["pose"], arr["map_label"], arr["semantic"],
+                       arr["depth"], valid)
             for a, s in zip(acc, sums):
                 a += np.asarray(s, np.float64)
             bar.update(1)
     floor = cat.FLOOR_CLASS
+    rel, close, pixels = acc[4]
+    has_depth = bool(mcfg.depth_bins) and pixels > 0
     return {"map_miou": _miou(acc[0], acc[1]), "image_miou": _miou(acc[2], acc[3]),
             "floor_iou": float(acc[0][floor] / acc[1][floor]) if acc[1][floor] else 0.0,
-            "n": n, "frames": frames, "control": control}
+            "depth_absrel": float(rel / pixels) if has_depth else None,
+            "depth_delta1": float(close / pixels) if has_depth else None,
+            "n": n, "frames": frames, "control": control, "source": source}
 
 
 def monitor_scores(pred: np.ndarray, label: np.ndarray) -> dict:

@@ -18,6 +18,7 @@ import numpy as np
 from escape_jax import mapping
 from escape_jax.alfred.data import source_name
 from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
 from escape_jax.eval import PERCEPTION_TRAJECTORIES
 from escape_jax.eval.perception import evaluate_perception, monitor_scores
 from escape_jax.model.config import MappingConfig
@@ -92,30 +93,43 @@ def monitor_eval(params, cfg: MonitorTrainConfig, ds: TrajectoryDataset, percept
 
 def main(split: str, data=None, layouts=None, limit: int | None = PERCEPTION_TRAJECTORIES,
          as_json: bool = False, perception=None, monitor=None, frames: int = 32,
-         control: str = "none") -> int:
-    """Map and image mIoU (and Floor IoU), then monitor scores, on the first `limit`
-    trajectories (None: all) of the split or of `data`. With `control` "black" or "shift" the
-    same model is scored on black frames / a shifted grid origin (`evaluate_perception`);
-    the monitor is then skipped."""
+         control: str = "none", source: str = "escape") -> int:
+    """Map and image mIoU (and Floor IoU; depth AbsRel and delta < 1.25 with a depth head),
+    then monitor scores, on the first `limit` trajectories (None: all) of the split or of
+    `data`, of the checkpoint `perception` (default: shipped) read as `source` (escape or
+    film). With `control` "black" or "shift" the same model is scored on black frames / a
+    shifted grid origin (`evaluate_perception`); the monitor is then skipped, and for film
+    always (it was trained on ESCAPE's map crops)."""
+    if source == "film":
+        from escape_jax.agent.perception import check_film
+
+        check_film(perception)
+        if monitor not in (None, "none"):
+            raise UserError("escape eval perception --perception film scores no monitor: "
+                            "drop --monitor")
+        monitor = "none"
     params, mcfg, meta = load_perception(perception)
-    source = source_name(split, data)
+    split_name = source_name(split, data)
     ds_path = dataset_for(split, data, layouts, limit, mcfg)
     res = evaluate_perception(params, mcfg, str(ds_path), frames=frames, limit=limit,
-                              control=control)
+                              control=control, source=source)
     tag = {} if control == "none" else {"control": control}
-    lines = [{"name": name, "split": source, "value": res[name], "unit": unit, "n": res["n"],
-              "frames": frames, **tag}
-             for name, unit in (("map_miou", "mIoU"), ("image_miou", "mIoU"),
-                                ("floor_iou", "IoU"))]
+    tag = tag if source == "escape" else {**tag, "perception": source}
+    names = [("map_miou", "mIoU"), ("image_miou", "mIoU"), ("floor_iou", "IoU")]
+    if res["depth_absrel"] is not None:
+        names += [("depth_absrel", "AbsRel"), ("depth_delta1", "fraction")]
+    lines = [{"name": name, "split": split_name, "value": res[name], "unit": unit,
+              "n": res["n"], "frames": frames, **tag} for name, unit in names]
     if control == "none" and monitor != "none" and (monitor or (SHIPPED / "monitor_cpu").exists()):
         mparams, cfg = load_monitor(monitor)
         sc = monitor_eval(mparams, cfg, TrajectoryDataset(ds_path), (params, mcfg),
                           trajectories=res["n"])
         for k in ("precision", "recall", "f1"):
-            lines.append({"name": f"monitor_{k}", "split": source, "value": sc[k],
+            lines.append({"name": f"monitor_{k}", "split": split_name, "value": sc[k],
                           "unit": "fraction"})
     suffix = "" if control == "none" else f" (control: {control})"
+    suffix += "" if source == "escape" else f" [{source}]"
     for line in lines:
         print(json.dumps(line) if as_json else
-              f"{line['name']:16s} {source}: {line['value']:.4f}{suffix}")
+              f"{line['name']:16s} {split_name}: {line['value']:.4f}{suffix}")
     return 0

@@ -24,6 +24,29 @@ def bin_centres(cfg: MappingConfig) -> jax.Array:
     return (jnp.arange(cfg.depth_bins, dtype=jnp.float32) + 0.5) * (cfg.depth_max / cfg.depth_bins)
 
 
+def expected_depth(depth_logits, cfg: MappingConfig, size: int) -> jax.Array:
+    """f32[size, size]: the expectation of the predicted bins (logits f32[h, w, bins]),
+    upsampled bilinearly to a frame of `size` pixels: the point depth a depth-projection
+    mapper lifts and the depth metrics score."""
+    from escape_jax.model.heads import upsample
+
+    d = jnp.sum(jax.nn.softmax(depth_logits, -1) * bin_centres(cfg), -1, keepdims=True)
+    return upsample(d, (size, size))[..., 0]
+
+
+def depth_scores(pred, depth, valid) -> jax.Array:
+    """f32[3]: (sum of |pred - depth| / depth, count with max(pred/depth, depth/pred) < 1.25,
+    count) over the pixels where `valid` and the true depth is positive; AbsRel and delta<1.25
+    are the first two over the third, summed over frames first."""
+    ok = valid & (depth > 0)
+    d = jnp.where(ok, depth, 1.0)
+    p = jnp.maximum(pred, 1e-6)
+    rel = jnp.abs(p - d) / d
+    close = jnp.maximum(p / d, d / p) < 1.25
+    return jnp.stack([jnp.sum(jnp.where(ok, rel, 0.0)), jnp.sum(ok & close), jnp.sum(ok)]
+                     ).astype(jnp.float32)
+
+
 def soft_bins(depth, cfg: MappingConfig) -> jax.Array:
     """f32[..., depth_bins]: each depth split linearly between its two nearest bin centres
     (clamped to the first and last), so the weights sum to 1."""

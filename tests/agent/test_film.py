@@ -132,7 +132,7 @@ def test_load_needs_a_depth_head_and_class_vectors(params, tmp_path, capsys, mon
     monkeypatch.chdir(tmp_path)
     assert cli.main(["evaluate", "--perception", "film"]) == 2    # one line, nothing written
     err = capsys.readouterr().err.strip()
-    assert "--map-set depth_bins=16" in err and len(err.splitlines()) == 1
+    assert "escape train film" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "runs").exists()
 
     plain = MappingConfig.tiny(class_embed=True)

@@ -76,3 +76,97 @@ def test_eval_perception_cli_takes_a_control():
     assert a.control == "black"
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["eval", "perception", "--control", "noise"])
+
+
+def test_depth_scores_follow_their_definitions():
+    """Pixels of true depth 0 do not count; AbsRel sums |pred - d| / d, delta1 counts the
+    ratios under 1.25."""
+    import jax.numpy as jnp
+
+    from escape_jax.model.depth import depth_scores
+
+    pred = jnp.array([[1.0, 2.0], [3.0, 4.0]])
+    depth = jnp.array([[1.0, 1.0], [2.5, 0.0]])
+    rel, close, n = np.asarray(depth_scores(pred, depth, jnp.bool_(True)))
+    assert n == 3 and close == 2 and rel == pytest.approx(0.0 + 1.0 + 0.2)
+    assert np.asarray(depth_scores(pred, depth, jnp.bool_(False)))[2] == 0
+
+
+def _forced_depth(params, mcfg, b: int):
+    """Params whose depth head puts all its mass on bin `b` everywhere."""
+    import jax
+    import jax.numpy as jnp
+
+    net = jax.tree.map(lambda a: a, params)
+    net["params"]["depth_head"]["conv2"] = {
+        "kernel": jnp.zeros((1, 1, mcfg.embed_dim, mcfg.depth_bins)),
+        "bias": 50.0 * jax.nn.one_hot(b, mcfg.depth_bins)}
+    return net
+
+
+@pytest.mark.parametrize("source", ["escape", "film"])
+def test_depth_metrics_of_a_constant_depth_head(data, source):
+    """A head that says "bin 2" everywhere scores exactly the AbsRel and delta1 of that bin's
+    centre against the frames' true depth, through either source; the film source's map and
+    masks are fractions; a model without a depth head reports no depth."""
+    from escape_jax.model.depth import bin_centres
+    from escape_jax.records import TrajectoryDataset, batched_renderer
+    from escape_jax.config import SimConfig
+
+    mcfg = MappingConfig.tiny(depth_bins=8, class_embed=True)
+    params = _forced_depth(mapping.init_params(0, mcfg), mcfg, 2)
+    frames = 4
+    res = evaluate_perception(params, mcfg, str(data), frames=frames, quiet=True, source=source)
+    c = float(bin_centres(mcfg)[2])
+    ds = TrajectoryDataset(data)
+    render = batched_renderer(SimConfig.default(resolution=mcfg.image_size))
+    depths = []
+    for i in range(len(ds)):
+        rec = ds[i]
+        w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render, maps=False)
+        depths.append(w["depth"][0][: min(frames, rec.length + 1)].ravel())
+    d = np.concatenate(depths)
+    d = d[d > 0]
+    assert res["depth_absrel"] == pytest.approx(np.mean(np.abs(c - d) / d), rel=1e-4)
+    assert res["depth_delta1"] == pytest.approx(np.mean(np.maximum(c / d, d / c) < 1.25),
+                                                abs=1e-6)
+    assert 0.0 <= res["map_miou"] <= 1.0 and 0.0 <= res["image_miou"] <= 1.0
+    assert res["source"] == source
+    plain = evaluate_perception(mapping.init_params(0, MappingConfig.tiny()), MappingConfig.tiny(),
+                                str(data), frames=2, quiet=True)
+    assert plain["depth_absrel"] is None and plain["depth_delta1"] is None
+
+
+def test_train_film_then_score_it(data, tmp_path, capsys):
+    """`escape train film` trains the image objective with a depth head and exports it; `escape
+    eval perception --perception film` scores that export's map, masks and depth."""
+    import json
+
+    from escape_jax import cli
+    from escape_jax.train.checkpoint import read_meta
+
+    run = tmp_path / "film"
+    assert cli.main(["train", "film", "--preset", "tiny", "--data", str(data),
+                     "--workdir", str(run)]) == 0
+    meta = read_meta(run / "export")
+    assert meta["train"]["objective"] == "image"
+    assert meta["mapping"]["depth_bins"] == 16 and meta["mapping"]["class_embed"]
+    capsys.readouterr()
+    assert cli.main(["eval", "perception", "--perception", "film", "--perception-dir",
+                     str(run / "export"), "--data", str(data), "--frames", "3", "--json"]) == 0
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    names = {x["name"] for x in lines}
+    assert {"map_miou", "image_miou", "floor_iou", "depth_absrel", "depth_delta1"} == names
+    assert all(x["perception"] == "film" for x in lines)
+
+
+def test_film_commands_refuse_what_cannot_work(capsys):
+    from escape_jax import cli
+
+    # the shipped checkpoint has no depth head: the message says how to train one
+    assert cli.main(["eval", "perception", "--perception", "film"]) == 2
+    assert "escape train film" in capsys.readouterr().err
+    for bad in (["--set", "objective=joint"], ["--map-set", "depth_bins=0"]):
+        assert cli.main(["train", "film", "--data", "d", "--workdir", "w"] + bad) == 2
+        err = capsys.readouterr().err
+        assert "objective" in err or "depth" in err
