@@ -4,7 +4,8 @@
 # Usage: bash experiments/agent.sh [STEP ...]   (default: every step, in order)
 # Every row runs on the whole split unless SUBSET=N (the oracle rows but the full valid_seen
 # one take N evenly spaced episodes; `oracle_sub` then scores the full run on those N) or
-# ESCAPE_EPISODES=N (the escape and gt-masks rows take N). SHARDS=N runs each row as N
+# ESCAPE_EPISODES=N (the escape, gt-masks and film rows take N). The film rows read the shipped
+# film_cpu checkpoint (experiments/film.sh trains it). SHARDS=N runs each row as N
 # processes side by side (`--shard i/N`, one XLA thread each) and merges them. Every row runs
 # at --batch 1: on the quiet 2-core machine, 64 oracle valid_seen episodes took 147 s at B=1,
 # 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16 shards; 32 escape episodes
@@ -40,7 +41,7 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
 }
 n=${SUBSET:-0}; sub=(); tag=""; [ "$n" != 0 ] && { sub=(--episodes "$n"); tag="-n$n"; }
 m=${ESCAPE_EPISODES:-0}; few=(); etag=""; [ "$m" != 0 ] && { few=(--episodes "$m"); etag="-n$m"; }
-steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev"}
+steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev"}
 for s in $steps; do
     case $s in
     expert)     escape evaluate --split valid_seen --expert --json > "$root/expert-valid_seen.metrics.jsonl" ;;
@@ -56,6 +57,8 @@ for s in $steps; do
     escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" ;;
     gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" ;;
     escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" ;;
+    film)       run film-valid_seen$etag --split valid_seen --perception film "${few[@]}" ;;
+    film_dev)   run film-dev_unseen$etag --split dev_unseen --perception film "${few[@]}" ;;
     *) echo "unknown step $s" ;;
     esac
 done

@@ -56,12 +56,49 @@ def load(paths) -> list[dict]:
 
 def metrics_table(rows) -> list[str]:
     out = ["| split | instructions | agent | language | episodes | SR | GC | PLWSR | PLWGC "
-           "| EF (PLWSR/SR) |", "|---|---|---|---|---|---|---|---|---|---|"]
+           "| EF (PLWSR/SR) | PLWGC/GC |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         m = r["summary"]["metrics"]["all"]
+        gc_ef = m["plwgc"] / m["gc"] if m["gc"] else 0.0
         out.append(f"| {r['split']} | {r['instructions']} | {r['name']} | {r['language']} | "
                    f"{m['n']} | {m['sr']:.3f} | {m['gc']:.3f} | {m['plwsr']:.3f} | "
-                   f"{m['plwgc']:.3f} | {m['ef']:.2f} |")
+                   f"{m['plwgc']:.3f} | {m['ef']:.2f} | {gc_ef:.2f} |")
+    return out
+
+
+PERCEPTION = (("map_miou", "map mIoU"), ("image_miou", "image mIoU"), ("floor_iou", "Floor IoU"),
+              ("depth_absrel", "depth AbsRel"), ("depth_delta1", "depth delta<1.25"))
+
+
+def load_perception(paths) -> list[dict]:
+    """One row per file of `escape eval perception --json` lines: its split, source
+    (`perception`, escape unless said), control and metrics; the checkpoint is the file's
+    name up to its first '.'."""
+    rows = []
+    for p in paths:
+        lines = [json.loads(x) for x in Path(p).read_text().splitlines() if x.strip()]
+        if not lines:
+            raise SystemExit(f"{p}: no eval perception lines")
+        first = lines[0]
+        rows.append({"checkpoint": Path(p).name.split(".")[0], "split": first["split"],
+                     "source": first.get("perception", "escape"),
+                     "control": first.get("control", "none"), "n": first.get("n", "-"),
+                     "values": {x["name"]: x["value"] for x in lines}})
+    rows.sort(key=lambda r: (r["split"], r["source"], r["checkpoint"], r["control"] != "none"))
+    return rows
+
+
+def perception_table(rows) -> list[str]:
+    out = ["| split | mapper | checkpoint | frames seen | trajectories | "
+           + " | ".join(label for _, label in PERCEPTION) + " |",
+           "|---|---|---|---|---|" + "---|" * len(PERCEPTION)]
+    for r in rows:
+        v = r["values"]
+        seen = "black frames" if r["control"] == "black" else (
+            "real, grid shifted" if r["control"] == "shift" else "real")
+        out.append(f"| {r['split']} | {r['source']} | {r['checkpoint']} | {seen} | {r['n']} | "
+                   + " | ".join(f"{v[k]:.3f}" if k in v else "-" for k, _ in PERCEPTION)
+                   + " |")
     return out
 
 
@@ -115,27 +152,35 @@ def bar_chart(rows, path: Path) -> None:
     cv2.imwrite(str(path), img)
 
 
+def keep_copies(paths, keep: Path) -> list[Path]:
+    """`paths` copied into `keep` (a summary.json under its run folder's name)."""
+    keep.mkdir(parents=True, exist_ok=True)
+    kept = []
+    for p in paths:
+        dst = keep / (p.parent.name + ".json" if p.name == "summary.json" else p.name)
+        if p.resolve() != dst.resolve():
+            shutil.copy(p, dst)
+        kept.append(dst)
+    return kept
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("summaries", nargs="+")
     ap.add_argument("--out", default="docs/results.md")
     ap.add_argument("--keep", default=None, help="copy the summaries used into this folder")
     ap.add_argument("--note", default="", help="when and where the runs were made")
+    ap.add_argument("--perception", nargs="*", default=[], metavar="JSONL",
+                    help="files of `escape eval perception --json` lines (one row each; "
+                         "copied into --keep too): the map and mask table")
     ap.add_argument("--readme", default=None,
                     help="also put the metric and failure tables between the README's "
                          f"{BEGIN} and {END} lines")
     a = ap.parse_args()
     paths = [Path(p) for p in a.summaries]
+    ppaths = [Path(p) for p in a.perception]
     if a.keep:
-        keep = Path(a.keep)
-        keep.mkdir(parents=True, exist_ok=True)
-        kept = []
-        for p in paths:
-            dst = keep / (p.parent.name + ".json" if p.name == "summary.json" else p.name)
-            if p.resolve() != dst.resolve():
-                shutil.copy(p, dst)
-            kept.append(dst)
-        paths = kept
+        paths, ppaths = keep_copies(paths, Path(a.keep)), keep_copies(ppaths, Path(a.keep))
     rows = load(paths)
     out = Path(a.out)
     chart = out.with_name(out.stem + "_sr.png")
@@ -152,10 +197,21 @@ def main() -> None:
     for split, instr in sorted({(r["split"], r["instructions"]) for r in rows}):
         lines += ["", f"## SR per task type: {split}, {instr} (episodes)", ""]
         lines += by_type_table(rows, split, instr)
+    prows = load_perception(ppaths)
+    if prows:
+        lines += ["", "## Maps and masks (`escape eval perception`, Table 3's measures)", "",
+                  "Each row: `escape eval perception --json` on the split's first trajectories "
+                  "(32 frames each) from the files " + " ".join(str(p) for p in ppaths)
+                  + "; the black-frame rows are the same model without seeing.", ""]
+        lines += perception_table(prows)
     out.write_text("\n".join(lines) + "\n")
     if a.readme:
-        put_in_readme(Path(a.readme), metrics_table(rows) + ["", "Failure analysis (fraction "
-                      "of episodes):", ""] + failure_table(rows))
+        block = metrics_table(rows) + ["", "Failure analysis (fraction of episodes):", ""]
+        block += failure_table(rows)
+        if prows:
+            block += ["", "Maps and masks (`escape eval perception`):", ""]
+            block += perception_table(prows)
+        put_in_readme(Path(a.readme), block)
     print(f"wrote {out} and {chart} from {len(rows)} summaries")
 
 

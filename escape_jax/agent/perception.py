@@ -264,11 +264,14 @@ FILM_TRAINING = "escape train film --data DATA --workdir RUN"   # exports to RUN
 
 
 def check_film(perception_dir=None) -> None:
-    """A UserError unless the perception checkpoint (default: shipped, which has no depth
-    head) can serve the film source; reads its meta only."""
-    from escape_jax.eval.run_perception import perception_config
+    """A UserError unless the perception checkpoint (default: the shipped film_cpu) can serve
+    the film source; reads its meta only."""
+    from escape_jax.eval.run_perception import perception_config, shipped_perception
 
-    path, mcfg, _ = perception_config(perception_dir)
+    if perception_dir is None and not shipped_perception("film").exists():
+        raise UserError(f"no film checkpoint is shipped: train one with `{FILM_TRAINING}` and "
+                        f"pass --perception-dir RUN/export")
+    path, mcfg, _ = perception_config(perception_dir, "film")
     if not (mcfg.depth_bins and mcfg.class_embed):
         raise UserError(
             f"--perception film needs a perception checkpoint with a depth head and class "
@@ -287,7 +290,7 @@ def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None) -> Pe
 
     if name == "film":
         check_film(perception_dir)
-    mparams, mcfg, _ = load_perception(perception_dir)
+    mparams, mcfg, _ = load_perception(perception_dir, name)
     monparams, moncfg = load_monitor(monitor_dir)
     return Perception(name, sim, mcfg.grid_size, mcfg.cell,
                       {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg})

@@ -40,20 +40,27 @@ def dataset_for(split: str, data, layouts, limit: int | None, mcfg: MappingConfi
     return out
 
 
-def perception_config(path=None):
-    """(folder, MappingConfig, meta) of an exported perception checkpoint (default: shipped),
-    from its meta alone (no parameters read).
+def shipped_perception(source: str = "escape") -> Path:
+    """The shipped checkpoint a source reads by default: ESCAPE's memory (perception_cpu),
+    or for film the same backbone trained on with a depth head (film_cpu)."""
+    return SHIPPED / ("film_cpu" if source == "film" else "perception_cpu")
+
+
+def perception_config(path=None, source: str = "escape"):
+    """(folder, MappingConfig, meta) of an exported perception checkpoint (default: the
+    source's shipped one), from its meta alone (no parameters read).
 
     The config samples with gathers whatever the run trained with (`dense_sampling` gives the
     same numbers; the gather's forward is the faster one)."""
-    path = Path(path) if path else SHIPPED / "perception_cpu"
+    path = Path(path) if path else shipped_perception(source)
     meta = read_meta(path)
     return path, dataclasses.replace(MappingConfig(**meta["mapping"]), dense_sampling=False), meta
 
 
-def load_perception(path=None):
-    """(params, MappingConfig, meta) of an exported perception checkpoint (default: shipped)."""
-    path, mcfg, meta = perception_config(path)
+def load_perception(path=None, source: str = "escape"):
+    """(params, MappingConfig, meta) of an exported perception checkpoint (default: the
+    source's shipped one)."""
+    path, mcfg, meta = perception_config(path, source)
     params, _ = load_params(path, mapping.init_params(0, mcfg))
     return params, mcfg, meta
 
@@ -108,7 +115,7 @@ def main(split: str, data=None, layouts=None, limit: int | None = PERCEPTION_TRA
             raise UserError("escape eval perception --perception film scores no monitor: "
                             "drop --monitor")
         monitor = "none"
-    params, mcfg, meta = load_perception(perception)
+    params, mcfg, meta = load_perception(perception, source)
     split_name = source_name(split, data)
     ds_path = dataset_for(split, data, layouts, limit, mcfg)
     res = evaluate_perception(params, mcfg, str(ds_path), frames=frames, limit=limit,

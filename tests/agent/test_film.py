@@ -126,14 +126,23 @@ def _export(tmp_path, name, params, meta):
 def test_load_needs_a_depth_head_and_class_vectors(params, tmp_path, capsys, monkeypatch):
     from escape_jax import cli
 
-    with pytest.raises(UserError, match="depth head") as e:      # the shipped checkpoint
-        P.load("film", CFG)
+    from escape_jax.eval.run_perception import shipped_perception
+
+    memory = str(shipped_perception("escape"))                   # no depth head
+    with pytest.raises(UserError, match="depth head") as e:
+        P.load("film", CFG, memory)
     assert P.FILM_TRAINING in str(e.value) and "\n" not in str(e.value)
     monkeypatch.chdir(tmp_path)
-    assert cli.main(["evaluate", "--perception", "film"]) == 2    # one line, nothing written
+    assert cli.main(["evaluate", "--perception", "film", "--perception-dir", memory]) == 2
+    # one line, nothing written
     err = capsys.readouterr().err.strip()
     assert "escape train film" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "runs").exists()
+    import escape_jax.eval.run_perception as RP                  # no film_cpu shipped
+    with monkeypatch.context() as m:
+        m.setattr(RP, "SHIPPED", tmp_path / "none")
+        with pytest.raises(UserError, match="no film checkpoint is shipped"):
+            P.load("film", CFG)
 
     plain = MappingConfig.tiny(class_embed=True)
     bare = _export(tmp_path, "nodepth", mapping.init_params(0, plain),

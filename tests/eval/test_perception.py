@@ -163,8 +163,11 @@ def test_train_film_then_score_it(data, tmp_path, capsys):
 def test_film_commands_refuse_what_cannot_work(capsys):
     from escape_jax import cli
 
-    # the shipped checkpoint has no depth head: the message says how to train one
-    assert cli.main(["eval", "perception", "--perception", "film"]) == 2
+    from escape_jax.eval.run_perception import shipped_perception
+
+    # ESCAPE's shipped checkpoint has no depth head: the message says how to train one
+    assert cli.main(["eval", "perception", "--perception", "film", "--perception-dir",
+                     str(shipped_perception("escape"))]) == 2
     assert "escape train film" in capsys.readouterr().err
     for bad in (["--set", "objective=joint"], ["--map-set", "depth_bins=0"]):
         assert cli.main(["train", "film", "--data", "d", "--workdir", "w"] + bad) == 2
