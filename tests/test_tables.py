@@ -1,0 +1,39 @@
+"""experiments/tables.py: the maps-and-masks table comes from `escape eval perception` lines."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def tables():
+    spec = importlib.util.spec_from_file_location("tables", ROOT / "experiments" / "tables.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _write(path: Path, lines):
+    path.write_text("".join(json.dumps(x) + "\n" for x in lines))
+    return path
+
+
+def test_perception_rows_name_their_source_control_and_missing_metrics(tables, tmp_path):
+    base = {"split": "dev_unseen", "n": 40, "frames": 32}
+    film = _write(tmp_path / "film_cpu.dev.jsonl", [
+        {**base, "name": "map_miou", "value": 0.25, "perception": "film"},
+        {**base, "name": "depth_absrel", "value": 0.125, "perception": "film"}])
+    black = _write(tmp_path / "shipped.black.jsonl", [
+        {**base, "name": "map_miou", "value": 0.0002, "control": "black"}])
+    rows = tables.load_perception([black, film])
+    assert [(r["source"], r["checkpoint"], r["control"]) for r in rows] == [
+        ("escape", "shipped", "black"), ("film", "film_cpu", "none")]
+    table = tables.perception_table(rows)
+    assert table[2].startswith("| dev_unseen | escape | shipped | black frames | 40 | 0.000 |")
+    assert "| film | film_cpu | real | 40 | 0.250 | - | - | 0.125 | - |" in table[3]
+    with pytest.raises(SystemExit, match="no eval perception lines"):
+        tables.load_perception([_write(tmp_path / "empty.jsonl", [])])
