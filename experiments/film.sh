@@ -4,7 +4,8 @@
 # (`escape train film`: the image objective on single frames, depth from the renderer as
 # supervision, none at run time), exported to runs/film_cpu/export; then its map, masks and
 # depth scored on dev_unseen with real and black frames, beside the same checkpoint read as
-# ESCAPE's memory. Re-running skips the finished training and resumes a stopped one.
+# ESCAPE's memory. SHIP=1 copies the export to the package's film_cpu (what `--perception film`
+# reads by default). Re-running skips the finished training and resumes a stopped one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=runs/data/train_e32
@@ -25,3 +26,7 @@ for control in none black; do
 done
 escape eval perception --data runs/data/dev_unseen --split dev_unseen \
   --perception-dir $RUN/export --monitor none --json > $RUN/dev_unseen-escape.jsonl
+if [ "${SHIP:-0}" = 1 ]; then
+  rm -rf escape_jax/data/checkpoints/film_cpu
+  cp -r $RUN/export escape_jax/data/checkpoints/film_cpu
+fi
