@@ -132,9 +132,10 @@ def test_depth_metrics_of_a_constant_depth_head(data, source):
                                                 abs=1e-6)
     assert 0.0 <= res["map_miou"] <= 1.0 and 0.0 <= res["image_miou"] <= 1.0
     assert res["source"] == source
-    plain = evaluate_perception(mapping.init_params(0, MappingConfig.tiny()), MappingConfig.tiny(),
-                                str(data), frames=2, quiet=True)
-    assert plain["depth_absrel"] is None and plain["depth_delta1"] is None
+    if source == "escape":          # the same shapes as the plain run above: no new compile
+        plain = evaluate_perception(mapping.init_params(0, MappingConfig.tiny()),
+                                    MappingConfig.tiny(), str(data), frames=4, quiet=True)
+        assert plain["depth_absrel"] is None and plain["depth_delta1"] is None
 
 
 def test_train_film_then_score_it(data, tmp_path, capsys):
