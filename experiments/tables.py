@@ -71,16 +71,17 @@ PERCEPTION = (("map_miou", "map mIoU"), ("image_miou", "image mIoU"), ("floor_io
 
 
 def load_perception(paths) -> list[dict]:
-    """One row per file of `escape eval perception --json` lines: its split, source
-    (`perception`, escape unless said), control and metrics; the checkpoint is the file's
-    name up to its first '.'."""
+    """One row per file of `escape eval perception --json` lines: its split (a --data folder
+    by its name), source (`perception`, escape unless said), control and metrics; the
+    checkpoint is the file's name up to its first '.'."""
     rows = []
     for p in paths:
         lines = [json.loads(x) for x in Path(p).read_text().splitlines() if x.strip()]
         if not lines:
             raise SystemExit(f"{p}: no eval perception lines")
         first = lines[0]
-        rows.append({"checkpoint": Path(p).name.split(".")[0], "split": first["split"],
+        rows.append({"checkpoint": Path(p).name.split(".")[0],
+                     "split": Path(first["split"]).name,
                      "source": first.get("perception", "escape"),
                      "control": first.get("control", "none"), "n": first.get("n", "-"),
                      "values": {x["name"]: x["value"] for x in lines}})
@@ -97,7 +98,8 @@ def perception_table(rows) -> list[str]:
         seen = "black frames" if r["control"] == "black" else (
             "real, grid shifted" if r["control"] == "shift" else "real")
         out.append(f"| {r['split']} | {r['source']} | {r['checkpoint']} | {seen} | {r['n']} | "
-                   + " | ".join(f"{v[k]:.3f}" if k in v else "-" for k, _ in PERCEPTION)
+                   + " | ".join(f"{v[k]:.{4 if k == 'map_miou' else 3}f}" if k in v else "-"
+                                for k, _ in PERCEPTION)
                    + " |")
     return out
 
