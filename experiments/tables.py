@@ -59,10 +59,9 @@ def metrics_table(rows) -> list[str]:
            "| EF (PLWSR/SR) | PLWGC/GC |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         m = r["summary"]["metrics"]["all"]
-        gc_ef = m["plwgc"] / m["gc"] if m["gc"] else 0.0
         out.append(f"| {r['split']} | {r['instructions']} | {r['name']} | {r['language']} | "
                    f"{m['n']} | {m['sr']:.3f} | {m['gc']:.3f} | {m['plwsr']:.3f} | "
-                   f"{m['plwgc']:.3f} | {m['ef']:.2f} | {gc_ef:.2f} |")
+                   f"{m['plwgc']:.3f} | {m['ef']:.2f} | {m['ef_gc']:.2f} |")
     return out
 
 
