@@ -41,7 +41,7 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
 }
 n=${SUBSET:-0}; sub=(); tag=""; [ "$n" != 0 ] && { sub=(--episodes "$n"); tag="-n$n"; }
 m=${ESCAPE_EPISODES:-0}; few=(); etag=""; [ "$m" != 0 ] && { few=(--episodes "$m"); etag="-n$m"; }
-steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev"}
+steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev"}
 for s in $steps; do
     case $s in
     expert)     escape evaluate --split valid_seen --expert --json > "$root/expert-valid_seen.metrics.jsonl" ;;
@@ -59,6 +59,15 @@ for s in $steps; do
     escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" ;;
     film)       run film-valid_seen$etag --split valid_seen --perception film "${few[@]}" ;;
     film_dev)   run film-dev_unseen$etag --split dev_unseen --perception film "${few[@]}" ;;
+    noaep_dev)  run oracle-noaep-dev_unseen$tag --split dev_unseen --perception oracle --no-aep "${sub[@]}" ;;
+    noaep_goal) run oracle-noaep-goal-valid_seen$tag --split valid_seen --perception oracle --no-aep \
+                    --instructions goal "${sub[@]}" ;;
+    noaep_goal_dev) run oracle-noaep-goal-dev_unseen$tag --split dev_unseen --perception oracle --no-aep \
+                    --instructions goal "${sub[@]}" ;;
+    gt_goal)    run gt-masks-goal-valid_seen$etag --split valid_seen --perception gt-masks --instructions goal "${few[@]}" ;;
+    gt_goal_dev) run gt-masks-goal-dev_unseen$etag --split dev_unseen --perception gt-masks --instructions goal "${few[@]}" ;;
+    escape_goal) run escape-goal-valid_seen$etag --split valid_seen --perception escape --instructions goal "${few[@]}" ;;
+    escape_goal_dev) run escape-goal-dev_unseen$etag --split dev_unseen --perception escape --instructions goal "${few[@]}" ;;
     *) echo "unknown step $s" ;;
     esac
 done

@@ -1,37 +1,52 @@
 #!/usr/bin/env bash
-# The lifted-evidence memory (issue 22, MappingConfig.lift): from the shipped cpu checkpoint,
-# stage A pretrains the depth head (and keeps training the backbone, pixel head and class
-# vectors) on single frames; stage B trains the joint objective with the lifted evidence in
-# the map, the grid's origin moved by up to 12 whole cells and the world turned by quarter
-# turns (so a cell's index says nothing about its content). Then dev_unseen is scored with
-# real and black frames. Re-running skips finished stages and resumes a stopped one.
+# The shipped ESCAPE memory since 2026-12-22 (issue 22, MappingConfig.lift). Its 2D side
+# (backbone, pixel head, class vectors, depth head) is the FILM-style baseline's image stage
+# (bash experiments/film.sh, shipped as escape_jax/data/checkpoints/film_cpu). From it:
+#  B. the joint objective with the lifted evidence in the map, the grid's origin moved by up
+#     to 12 whole cells and the world turned by quarter turns (so a cell's index says nothing
+#     about its content), the lift readout's gains and biases at READOUT x the learning rate;
+#     OME keeps the sampling switches its parameters were trained with (ring 0.25, anchor
+#     prior 3). A 150-step schedule stopped at step STOP (60: ~25 s a step on 2 cores).
+#  C. the readout calibrated (python -m escape_jax.train.calibrate): per-class gains and
+#     biases fitted on 40 training trajectories' lifted evidence, the BCE weight chosen on the
+#     20 after them.
+# Then dev_unseen and valid_seen are scored with real and black frames. SHIP=1 copies the
+# result to the package's perception_cpu (what --perception escape reads by default).
+# Re-running skips finished stages and resumes a stopped one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=runs/data/train_e32
+INIT=${INIT:-escape_jax/data/checkpoints/film_cpu}
+RUN=${RUN:-runs/lift_b}
+OUT=${OUT:-runs/lift_cal}
 [ -f $DATA/index.jsonl ] || escape alfred collect --split train --every 32 --out $DATA
-[ -f runs/data/dev_unseen/index.jsonl ] || \
-  escape alfred collect --split dev_unseen --every 4 --limit 40 --out runs/data/dev_unseen
-MAP=(--map-set depth_bins=16 --map-set depth_max=8 --map-set lift=true)
-stage() {  # stage WORKDIR INIT EXPORT SETTINGS...
-  local dir=$1 init=$2 out=$3; shift 3
-  if [ ! -f "$out/meta.json" ]; then
-    RESUME=$([ -d "$dir/checkpoints" ] && echo --resume || true)
-    escape train perception --preset cpu --data $DATA --workdir "$dir" $RESUME \
-      --set init="$init" "${MAP[@]}" "$@"
-    python -m escape_jax.train.export "$dir" --out "$out"
-  fi
-}
-stage runs/lift_a escape_jax/data/checkpoints/perception_cpu runs/lift_stage_a \
-  --set objective=image --set batch=16 --set img_pos_weight=2 --set dice_img=1 \
-  --set steps=${STEPS_A:-600} --set warmup=20 --set lr=5e-4 --set checkpoint_every=50 --set log_every=10
-stage runs/lift_b runs/lift_stage_a runs/lift_stage_b \
-  --set batch=2 --set window=8 --set pos_weight=10 --set img_pos_weight=2 --set dice_map=1 \
-  --set dice_img=1 --set shift_cells=12 --set rotate=true --set steps=${STEPS_B:-60} \
-  --set warmup=5 --set lr=3e-4 --set checkpoint_every=10 --set log_every=5 \
-  ${STOP_B:+--stop-after $STOP_B}      # the 2026-12-18 run: STOP_B=40
-for ck in runs/lift_stage_a runs/lift_stage_b; do
+for split in dev_unseen valid_seen; do
+  every=$([ $split = dev_unseen ] && echo 4 || echo 6)
+  [ -f runs/data/$split/index.jsonl ] || \
+    escape alfred collect --split $split --every $every --limit 40 --out runs/data/$split
+done
+if [ ! -f "$RUN/export/meta.json" ]; then
+  RESUME=$([ -d "$RUN/checkpoints" ] && echo --resume || true)
+  escape train perception --preset cpu --data $DATA --workdir "$RUN" $RESUME \
+    --set init="$INIT" --map-set depth_bins=16 --map-set depth_max=8 --map-set lift=true \
+    --map-set ome_ring=0.25 --map-set ome_anchor_prior=3 \
+    --set batch=2 --set window=8 --set pos_weight=10 --set img_pos_weight=2 --set dice_map=1 \
+    --set dice_img=1 --set shift_cells=12 --set rotate=true --set steps=${STEPS:-150} \
+    --set warmup=5 --set lr=3e-4 --set readout_lr_scale=${READOUT:-200} \
+    --set checkpoint_every=10 --set log_every=5 --set seed=${SEED:-0} --stop-after ${STOP:-60}
+  python -m escape_jax.train.export "$RUN" --out "$RUN/export"
+fi
+[ -f "$OUT/meta.json" ] || python -m escape_jax.train.calibrate "$RUN/export" --data $DATA \
+  --out "$OUT" --trajectories 40 --holdout 20 --name "perception_cpu lift"
+for split in dev_unseen valid_seen; do
   for control in none black; do
-    escape eval perception --data runs/data/dev_unseen --perception-dir $ck --monitor none \
-      --control $control --json > $ck/dev_unseen-$control.jsonl
+    [ -s "$OUT/$split-$control.jsonl" ] || \
+      escape eval perception --data runs/data/$split --split $split --perception-dir "$OUT" \
+        --monitor none --control $control --json > "$OUT/$split-$control.jsonl"
   done
 done
+if [ "${SHIP:-0}" = 1 ]; then
+  rm -rf escape_jax/data/checkpoints/perception_cpu
+  cp -r "$OUT" escape_jax/data/checkpoints/perception_cpu
+  rm -f escape_jax/data/checkpoints/perception_cpu/*.jsonl
+fi

@@ -47,10 +47,12 @@ def load(paths) -> list[dict]:
     for p in paths:
         s = json.loads(Path(p).read_text())
         c = s["config"]
+        tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # a learned source's
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
-                     "language": c["language"], "name": row_name(c), "summary": s})
+                     "language": c["language"], "base": row_name(c),
+                     "name": row_name(c) + tag, "summary": s})
     rank = {n: i for i, n in enumerate(ORDER)}
-    rows.sort(key=lambda r: (r["split"], r["instructions"], rank.get(r["name"], 99)))
+    rows.sort(key=lambda r: (r["split"], r["instructions"], rank.get(r["base"], 99), r["name"]))
     return rows
 
 

@@ -166,9 +166,22 @@ def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool =
     return _report(out, cfg, lines, as_json)
 
 
+def checkpoint_name(cfg: EvalConfig) -> str | None:
+    """The perception checkpoint a learned source read: its meta's `name` (set when it was
+    shipped) or its folder's name; None for the oracle."""
+    from escape_jax.eval.run_perception import shipped_perception
+    from escape_jax.train.checkpoint import read_meta
+
+    if cfg.perception == "oracle":
+        return None
+    folder = Path(cfg.perception_dir or shipped_perception(cfg.perception))
+    return read_meta(folder).get("name", folder.name)
+
+
 def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool) -> int:
     summary = E.summarise(lines)
     summary["config"] = dataclasses.asdict(cfg)
+    summary["checkpoint"] = checkpoint_name(cfg)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     flags = [f for f, on in (("ORACLE perception", cfg.perception == "oracle"),
                              ("GT masks", cfg.perception == "gt-masks"),

@@ -100,6 +100,12 @@ def export_params(src_workdir: str | Path, dst: str | Path, like) -> Path:
     ck = Checkpointer(src_workdir)
     state, meta, step = ck.restore_latest(like)
     ck.close()
+    return save_params(dst, state.params, meta, step)
+
+
+def save_params(dst: str | Path, params, meta: dict, step: int) -> Path:
+    """Write an exported folder (parameters and meta.json) at `dst`, replacing an earlier
+    export there whole; any other existing folder is refused."""
     dst = Path(dst).resolve()
     if dst.exists():
         if not (dst / "meta.json").is_file():
@@ -107,7 +113,7 @@ def export_params(src_workdir: str | Path, dst: str | Path, like) -> Path:
                                   "not overwriting it")
         shutil.rmtree(dst)                       # replace the previous export whole
     mgr = ocp.CheckpointManager(dst, options=ocp.CheckpointManagerOptions(max_to_keep=1, create=True))
-    mgr.save(step, args=ocp.args.Composite(params=ocp.args.StandardSave(state.params),
+    mgr.save(step, args=ocp.args.Composite(params=ocp.args.StandardSave(params),
                                            meta=ocp.args.JsonSave({**meta, "step": step})),
              force=True)
     mgr.wait_until_finished()

@@ -36,6 +36,8 @@ class PerceptionTrainConfig:
     init: str = ""                # an exported perception folder to start from (fine-tuning);
                                   # "" starts from the seed's initialisation
     lambda_depth: float = 1.0     # weight of the depth head's loss (mapping depth_bins > 0)
+    readout_lr_scale: float = 1.0  # the lift readout's learning rate over `lr` (mapping
+                                  # `lift`): its gains and biases start far from calibrated
     shift_cells: int = 0          # each window's grid origin moves by whole cells, uniform in
                                   # [-shift_cells, shift_cells] per axis (label re-lifted)
     rotate: bool = False          # ... and its world turns by a random number of quarter turns
@@ -49,6 +51,8 @@ class PerceptionTrainConfig:
             raise UserError(f"objective must be 'joint' or 'image', got {self.objective!r}")
         if self.control not in ("", "black"):
             raise UserError(f"control must be '' or 'black', got {self.control!r}")
+        if self.readout_lr_scale <= 0:
+            raise UserError(f"readout_lr_scale must be > 0, got {self.readout_lr_scale}")
         if self.shift_cells < 0:
             raise UserError(f"shift_cells must be >= 0, got {self.shift_cells}")
 

@@ -137,6 +137,15 @@ def image_trainable(params):
     return jax.tree_util.tree_map_with_path(keep, params)
 
 
+def readout_params(params):
+    """bool pytree: the lift readout's per-class gains and biases (`readout_lr_scale` applies
+    to them; its class-mixing matrix, 87 x 87 and summed over classes, keeps the base rate)."""
+    def pick(path, _):
+        keys = [getattr(k, "key", None) for k in path]
+        return keys[1] == "lift_readout" and keys[2] in ("gain", "bias")
+    return jax.tree_util.tree_map_with_path(pick, params)
+
+
 def make_train_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx):
     mcfg = dataclasses.replace(mcfg, dense_sampling=tcfg.dense_sampling)
 
@@ -213,7 +222,8 @@ def batch_at(ds: TrajectoryDataset, step: int, tcfg: PerceptionTrainConfig, sim:
 def compiled_step(mcfg: MappingConfig, tcfg: PerceptionTrainConfig):
     """(jitted train_step, optimiser) for a configuration, compiled once per process."""
     tx = make_optimizer(tcfg.lr, tcfg.steps, tcfg.warmup, tcfg.weight_decay, tcfg.clip,
-                        image_trainable if tcfg.objective == "image" else None)
+                        image_trainable if tcfg.objective == "image" else None,
+                        readout_params, tcfg.readout_lr_scale)
     return jax.jit(make_train_step(mcfg, tcfg, tx), donate_argnums=(0,)), tx
 
 

@@ -126,9 +126,10 @@ def _export(tmp_path, name, params, meta):
 def test_load_needs_a_depth_head_and_class_vectors(params, tmp_path, capsys, monkeypatch):
     from escape_jax import cli
 
-    from escape_jax.eval.run_perception import shipped_perception
-
-    memory = str(shipped_perception("escape"))                   # no depth head
+    plain = MappingConfig.tiny(class_embed=True)
+    bare = _export(tmp_path, "nodepth", mapping.init_params(0, plain),
+                   {"kind": "perception", "mapping": dataclasses.asdict(plain)})
+    memory = str(bare)                                           # no depth head
     with pytest.raises(UserError, match="depth head") as e:
         P.load("film", CFG, memory)
     assert P.FILM_TRAINING in str(e.value) and "\n" not in str(e.value)
@@ -144,9 +145,6 @@ def test_load_needs_a_depth_head_and_class_vectors(params, tmp_path, capsys, mon
         with pytest.raises(UserError, match="no film checkpoint is shipped"):
             P.load("film", CFG)
 
-    plain = MappingConfig.tiny(class_embed=True)
-    bare = _export(tmp_path, "nodepth", mapping.init_params(0, plain),
-                   {"kind": "perception", "mapping": dataclasses.asdict(plain)})
     with pytest.raises(UserError, match="depth_bins=0"):
         P.load("film", CFG, bare)
 

@@ -53,6 +53,13 @@ def test_every_episode_has_a_line_with_every_field(full):
     summary = json.loads((root / "full" / "summary.json").read_text())
     assert summary["episodes"] == 4 and set(summary["failures"]) == set(E.FAILURES)
     assert 0 <= summary["metrics"]["all"]["plwsr"] <= summary["metrics"]["all"]["sr"] + 1e-9
+    assert summary["checkpoint"] is None                 # the oracle reads no checkpoint
+    from escape_jax.eval.evaluate import checkpoint_name
+    from escape_jax.train.checkpoint import SHIPPED, read_meta
+    shipped = read_meta(SHIPPED / "perception_cpu")
+    assert checkpoint_name(ev.EvalConfig(perception="escape")) == shipped.get(
+        "name", "perception_cpu")
+    assert checkpoint_name(ev.EvalConfig(perception="film")) == "film_cpu"
 
 
 def test_a_crashed_run_resumes_to_the_same_lines(full, monkeypatch):

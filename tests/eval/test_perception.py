@@ -161,14 +161,18 @@ def test_train_film_then_score_it(data, tmp_path, capsys):
     assert all(x["perception"] == "film" for x in lines)
 
 
-def test_film_commands_refuse_what_cannot_work(capsys):
+def test_film_commands_refuse_what_cannot_work(capsys, tmp_path):
+    import dataclasses
+
     from escape_jax import cli
+    from escape_jax.train.checkpoint import save_params
 
-    from escape_jax.eval.run_perception import shipped_perception
-
-    # ESCAPE's shipped checkpoint has no depth head: the message says how to train one
+    # a checkpoint without a depth head: the message says how to train one
+    plain = MappingConfig.tiny(class_embed=True)
+    bare = save_params(tmp_path / "nodepth", mapping.init_params(0, plain),
+                       {"kind": "perception", "mapping": dataclasses.asdict(plain)}, 0)
     assert cli.main(["eval", "perception", "--perception", "film", "--perception-dir",
-                     str(shipped_perception("escape"))]) == 2
+                     str(bare)]) == 2
     assert "escape train film" in capsys.readouterr().err
     for bad in (["--set", "objective=joint"], ["--map-set", "depth_bins=0"]):
         assert cli.main(["train", "film", "--data", "d", "--workdir", "w"] + bad) == 2

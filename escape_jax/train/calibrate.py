@@ -1,0 +1,181 @@
+"""Calibrate the lift readout of an exported perception checkpoint (`MappingConfig.lift`).
+
+The readout (`model/lift.py`) adds `gain_c * E_c + bias_c` to the map head's logits. Started
+from a pretrained map head (which predicts no object) and `LIFT_GAIN`, it sits far from where
+the evidence separates the classes: on dev_unseen the best threshold of E alone scores ~13x
+the map mIoU of the uncalibrated logits, at E of 0.05-0.35 where the logits need ~0.9. SGD
+through the whole model moves the readout's 174 numbers by lr per step, so at the joint
+objective's ~25 s a step it would take hours. The readout is a per-class logistic regression
+on a fixed offset (the map head's logits), so it is fitted directly: scan `trajectories`
+training trajectories from their first frames with the frozen model (forward only), keep the
+evidence, the offset and the window's map label of every observed cell at a few frames, and
+fit each class's gain and bias by full-batch gradient descent on a weighted BCE, once per
+positive weight; the held-out trajectories that follow (training data too) pick the weight
+whose thresholded map scores best. Everything else stays as it is; the class-mixing term
+keeps its value.
+
+    python -m escape_jax.train.calibrate IN --data DATA --out OUT [--trajectories N] [--holdout N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from escape_jax import mapping
+from escape_jax.config import SimConfig
+from escape_jax.errors import UserError
+from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
+from escape_jax.train.checkpoint import save_params
+from escape_jax.progress import Progress
+
+AT = (8, 16, 32)        # frames (counted from 1) at which the scanned memory is read
+
+
+def readout_offset(params, evidence, logits):
+    """The map logits without the lift readout's affine part (its class mixing stays in)."""
+    r = params["params"]["lift_readout"]
+    return logits - evidence * r["gain"] - r["bias"]
+
+
+def _evidence_scan():
+    """Jitted (params, memory, rgb [T], poses [T]) -> (map logits, evidence) [T, G, G, 87]."""
+    def run(params, memory, rgb, poses):
+        def body(mem, xs):
+            mem, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=xs[0],
+                                                                            pose=xs[1]))
+            return mem, (out.map_logits, mem.evidence)
+        return jax.lax.scan(body, memory, (rgb, poses))[1]
+    return jax.jit(run)
+
+
+def lift_statistics(params, mcfg, data, trajectories: int, frames: int = max(AT),
+                    quiet: bool = False, first: int = 0):
+    """(evidence, offset, label) f32/f32/bool[M, 87]: every cell seen (any evidence > 0) or
+    labelled at frames `AT` of trajectories first .. first + trajectories - 1 of `data`, each
+    scanned from its first frame with an empty memory, as in an episode."""
+    if not mcfg.lift:
+        raise UserError("calibration fits the lift readout: the checkpoint has lift=False")
+    ds = TrajectoryDataset(data)
+    sim = SimConfig.default(resolution=mcfg.image_size)
+    render, labeller = batched_renderer(sim), window_labeller(sim, mcfg.grid_size, mcfg.cell)
+    scan = _evidence_scan()
+    rows = ([], [], [])
+    ids = range(first, min(first + trajectories, len(ds)))
+    if not ids:
+        raise UserError(f"{data}: no trajectories from index {first} (it holds {len(ds)})")
+    with Progress(len(ids), "lift statistics", quiet=quiet) as bar:
+        for i in ids:
+            rec = ds[i]
+            w = ds.window_arrays([(rec, 0)], frames, mcfg.grid_size, render, labeller)
+            mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
+            logits, ev = scan(params, mem, jnp.asarray(w["rgb"][0]), jnp.asarray(w["pose"][0]))
+            for t in sorted({min(a, rec.length + 1) - 1 for a in AT}):
+                e = np.asarray(ev[t]).reshape(-1, mcfg.num_classes)
+                off = np.asarray(readout_offset(params, ev[t], logits[t]))
+                y = np.asarray(w["map_label"][0, t]).reshape(-1, mcfg.num_classes)
+                keep = (e > 0).any(1) | y.any(1)
+                for acc, a in zip(rows, (e, off.reshape(e.shape), y)):
+                    acc.append(a[keep])
+            bar.update(1)
+    return tuple(np.concatenate(a) for a in rows)
+
+
+def fit_readout(evidence, offset, label, gain, bias, pos_weight: float, iters: int = 400,
+                lr: float = 0.05):
+    """Per-class (gain, bias) f32[87] minimising the mean weighted BCE of
+    offset + gain * E + bias against the label, from the given start (Adam, full batch)."""
+    data = tuple(jnp.asarray(a, jnp.float32) for a in (evidence, offset, label))
+
+    def loss(theta, e, off, y):
+        z = off + e * theta[0] + theta[1]
+        return jnp.mean(optax.sigmoid_binary_cross_entropy(z, y) * (1 + (pos_weight - 1) * y))
+
+    tx = optax.adam(lr)
+    theta = jnp.stack([jnp.asarray(gain), jnp.asarray(bias)])
+
+    @jax.jit
+    def run(theta, *data):          # the rows are arguments: as constants XLA would fold them
+        def body(carry, _):
+            th, st = carry
+            g = jax.grad(loss)(th, *data)
+            up, st = tx.update(g, st)
+            return (optax.apply_updates(th, up), st), None
+        return jax.lax.scan(body, (theta, tx.init(theta)), None, length=iters)[0][0]
+
+    before = float(jax.jit(loss)(theta, *data))
+    theta = run(theta, *data)
+    return np.asarray(theta[0]), np.asarray(theta[1]), before, float(jax.jit(loss)(theta, *data))
+
+
+def readout_miou(evidence, offset, label, gain, bias) -> float:
+    """Mean IoU over the classes present of (offset + gain * E + bias > 0) on the rows."""
+    pred = offset + evidence * gain + bias > 0
+    inter, union = (pred & label).sum(0), (pred | label).sum(0)
+    present = label.any(0)
+    return float(np.mean(inter[present] / union[present]))
+
+
+def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.0),
+              holdout: int = 20, quiet: bool = False, name: str | None = None) -> dict:
+    """Fit the readout of the exported folder `src` on the first `trajectories` trajectories
+    of `data`, once per BCE positive weight, keep the fit with the best map mIoU on the
+    next `holdout` trajectories (training data, never an evaluation split), and export the
+    result to `out` (its meta records the calibration, and `name`, the label run summaries
+    give the checkpoint). Returns the fit's figures."""
+    from escape_jax.eval.run_perception import load_perception
+
+    params, mcfg, meta = load_perception(src)
+    e, off, y = lift_statistics(params, mcfg, data, trajectories, quiet=quiet)
+    held = lift_statistics(params, mcfg, data, holdout, quiet=quiet, first=trajectories)
+    r = params["params"]["lift_readout"]
+    fits = []
+    for pw in pos_weights:
+        gain, bias, before, after = fit_readout(e, off, y, r["gain"], r["bias"], float(pw))
+        fits.append({"pos_weight": float(pw), "loss_before": before, "loss_after": after,
+                     "holdout_miou": readout_miou(*held, gain, bias), "fit": (gain, bias)})
+    best = max(fits, key=lambda f: f["holdout_miou"])
+    gain, bias = best["fit"]
+    new = jax.tree_util.tree_map(lambda x: x, params)
+    new["params"]["lift_readout"] = {**r, "gain": jnp.asarray(gain), "bias": jnp.asarray(bias)}
+    info = {"from": str(src), "data": str(data), "trajectories": trajectories,
+            "holdout": holdout, "rows": len(y),
+            "holdout_miou_before": readout_miou(*held, r["gain"], r["bias"]),
+            "fits": [{k: v for k, v in f.items() if k != "fit"} for f in fits],
+            **{k: v for k, v in best.items() if k != "fit"}}
+    meta = {**meta, "calibration": info, **({"name": name} if name else {})}
+    save_params(out, new, meta, int(meta.get("step", 0)))
+    return info
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m escape_jax.train.calibrate",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("src", help="exported perception folder with lift=true")
+    ap.add_argument("--data", required=True, help="training dataset (escape alfred collect)")
+    ap.add_argument("--out", required=True, help="folder for the calibrated export")
+    ap.add_argument("--trajectories", type=int, default=40)
+    ap.add_argument("--name", default=None, help="the checkpoint's label in run summaries")
+    ap.add_argument("--holdout", type=int, default=20,
+                    help="trajectories after those fitted on that choose the BCE weight")
+    a = ap.parse_args(argv)
+    if Path(a.out).resolve() == Path(a.src).resolve():
+        raise SystemExit("--out must differ from the source folder (it is replaced whole)")
+    info = calibrate(a.src, a.data, a.out, a.trajectories, holdout=a.holdout, name=a.name)
+    for f in info["fits"]:
+        print(f"pos_weight {f['pos_weight']:g}: weighted BCE {f['loss_before']:.4f} -> "
+              f"{f['loss_after']:.4f}, held-out map mIoU {f['holdout_miou']:.4f}")
+    print(f"calibrated {a.src} -> {a.out} (pos_weight {info['pos_weight']:g}; held-out map "
+          f"mIoU {info['holdout_miou_before']:.4f} -> {info['holdout_miou']:.4f}, "
+          f"{info['rows']} cells fitted)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
