@@ -47,7 +47,7 @@ def load(paths) -> list[dict]:
     for p in paths:
         s = json.loads(Path(p).read_text())
         c = s["config"]
-        tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # a learned source's
+        tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
                      "language": c["language"], "base": row_name(c),
                      "name": row_name(c) + tag, "summary": s})

@@ -20,7 +20,6 @@ keeps its value.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 import jax
@@ -32,8 +31,8 @@ from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
 from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
-from escape_jax.train.checkpoint import save_params
 from escape_jax.progress import Progress
+from escape_jax.train.checkpoint import save_params
 
 AT = (8, 16, 32)        # frames (counted from 1) at which the scanned memory is read
 
@@ -129,8 +128,11 @@ def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.
     next `holdout` trajectories (training data, never an evaluation split), and export the
     result to `out` (its meta records the calibration, and `name`, the label run summaries
     give the checkpoint). Returns the fit's figures."""
-    from escape_jax.eval.run_perception import load_perception
+    from escape_jax.eval.run_perception import load_perception, perception_config
 
+    if not perception_config(src)[1].lift:        # from the meta alone, before any parameter
+        raise UserError(f"{src}: calibration fits the lift readout, and this checkpoint has "
+                        "lift=False")
     params, mcfg, meta = load_perception(src)
     e, off, y = lift_statistics(params, mcfg, data, trajectories, quiet=quiet)
     held = lift_statistics(params, mcfg, data, holdout, quiet=quiet, first=trajectories)

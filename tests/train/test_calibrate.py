@@ -2,6 +2,7 @@
 evidence carries, and `calibrate` changes the readout's gains and biases alone."""
 
 import dataclasses
+import json
 
 import jax
 import numpy as np
@@ -48,9 +49,10 @@ def test_calibrate_changes_only_the_readout_and_records_itself(toy_data, tmp_pat
 
 
 def test_calibrate_refuses_a_checkpoint_without_lift(toy_data, tmp_path):
-    plain = MappingConfig.tiny()
-    src = save_params(tmp_path / "src", mapping.init_params(0, plain),
-                      {"kind": "perception", "mapping": dataclasses.asdict(plain)}, 0)
+    src = tmp_path / "src"                    # the meta alone decides: no parameter is read
+    src.mkdir()
+    (src / "meta.json").write_text(json.dumps({"kind": "perception",
+                                               "mapping": dataclasses.asdict(MappingConfig.tiny())}))
     with pytest.raises(UserError, match="lift"):
         calibrate(src, toy_data, tmp_path / "cal", trajectories=1, holdout=1, quiet=True)
     assert not (tmp_path / "cal").exists()
