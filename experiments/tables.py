@@ -47,10 +47,11 @@ def load(paths) -> list[dict]:
     for p in paths:
         s = json.loads(Path(p).read_text())
         c = s["config"]
+        base = row_name(c)
         tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
-                     "language": c["language"], "base": row_name(c),
-                     "name": row_name(c) + tag, "summary": s})
+                     "language": c["language"], "base": base, "name": base + tag,
+                     "summary": s})
     rank = {n: i for i, n in enumerate(ORDER)}
     rows.sort(key=lambda r: (r["split"], r["instructions"], rank.get(r["base"], 99), r["name"]))
     return rows

@@ -20,6 +20,7 @@ keeps its value.
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 
 import jax
@@ -86,31 +87,39 @@ def lift_statistics(params, mcfg, data, trajectories: int, frames: int = max(AT)
     return tuple(np.concatenate(a) for a in rows)
 
 
+def _weighted_bce(theta, e, off, y, pos_weight):
+    z = off + e * theta[0] + theta[1]
+    return jnp.mean(optax.sigmoid_binary_cross_entropy(z, y) * (1 + (pos_weight - 1) * y))
+
+
+@functools.partial(jax.jit, static_argnames="iters")
+def _descend(theta, e, off, y, pos_weight, lr, iters: int):
+    """`iters` full-batch Adam steps on `_weighted_bce`. The rows and the weight are arguments,
+    so one compilation serves every weight (as constants XLA would also try to fold them)."""
+    tx = optax.adam(lr)
+
+    def body(carry, _):
+        th, st = carry
+        up, st = tx.update(jax.grad(_weighted_bce)(th, e, off, y, pos_weight), st)
+        return (optax.apply_updates(th, up), st), None
+
+    return jax.lax.scan(body, (theta, tx.init(theta)), None, length=iters)[0][0]
+
+
+_bce = jax.jit(_weighted_bce)
+
+
 def fit_readout(evidence, offset, label, gain, bias, pos_weight: float, iters: int = 400,
                 lr: float = 0.05):
     """Per-class (gain, bias) f32[87] minimising the mean weighted BCE of
-    offset + gain * E + bias against the label, from the given start (Adam, full batch)."""
+    offset + gain * E + bias against the label, from the given start (Adam, full batch).
+    Returns (gain, bias, loss before, loss after)."""
     data = tuple(jnp.asarray(a, jnp.float32) for a in (evidence, offset, label))
-
-    def loss(theta, e, off, y):
-        z = off + e * theta[0] + theta[1]
-        return jnp.mean(optax.sigmoid_binary_cross_entropy(z, y) * (1 + (pos_weight - 1) * y))
-
-    tx = optax.adam(lr)
     theta = jnp.stack([jnp.asarray(gain), jnp.asarray(bias)])
-
-    @jax.jit
-    def run(theta, *data):          # the rows are arguments: as constants XLA would fold them
-        def body(carry, _):
-            th, st = carry
-            g = jax.grad(loss)(th, *data)
-            up, st = tx.update(g, st)
-            return (optax.apply_updates(th, up), st), None
-        return jax.lax.scan(body, (theta, tx.init(theta)), None, length=iters)[0][0]
-
-    before = float(jax.jit(loss)(theta, *data))
-    theta = run(theta, *data)
-    return np.asarray(theta[0]), np.asarray(theta[1]), before, float(jax.jit(loss)(theta, *data))
+    pw = jnp.float32(pos_weight)
+    before = float(_bce(theta, *data, pw))
+    theta = _descend(theta, *data, pw, jnp.float32(lr), iters)
+    return np.asarray(theta[0]), np.asarray(theta[1]), before, float(_bce(theta, *data, pw))
 
 
 def readout_miou(evidence, offset, label, gain, bias) -> float:
@@ -134,12 +143,13 @@ def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.
         raise UserError(f"{src}: calibration fits the lift readout, and this checkpoint has "
                         "lift=False")
     params, mcfg, meta = load_perception(src)
-    e, off, y = lift_statistics(params, mcfg, data, trajectories, quiet=quiet)
+    rows = tuple(jnp.asarray(a, jnp.float32)
+                 for a in lift_statistics(params, mcfg, data, trajectories, quiet=quiet))
     held = lift_statistics(params, mcfg, data, holdout, quiet=quiet, first=trajectories)
     r = params["params"]["lift_readout"]
     fits = []
     for pw in pos_weights:
-        gain, bias, before, after = fit_readout(e, off, y, r["gain"], r["bias"], float(pw))
+        gain, bias, before, after = fit_readout(*rows, r["gain"], r["bias"], float(pw))
         fits.append({"pos_weight": float(pw), "loss_before": before, "loss_after": after,
                      "holdout_miou": readout_miou(*held, gain, bias), "fit": (gain, bias)})
     best = max(fits, key=lambda f: f["holdout_miou"])
@@ -147,7 +157,7 @@ def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.
     new = jax.tree_util.tree_map(lambda x: x, params)
     new["params"]["lift_readout"] = {**r, "gain": jnp.asarray(gain), "bias": jnp.asarray(bias)}
     info = {"from": str(src), "data": str(data), "trajectories": trajectories,
-            "holdout": holdout, "rows": len(y),
+            "holdout": holdout, "rows": int(rows[2].shape[0]),
             "holdout_miou_before": readout_miou(*held, r["gain"], r["bias"]),
             "fits": [{k: v for k, v in f.items() if k != "fit"} for f in fits],
             **{k: v for k, v in best.items() if k != "fit"}}
