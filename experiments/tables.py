@@ -19,6 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from escape_jax.agent.policy import REVISION
+
 ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "film", "escape")
 FAILURES = ("language error", "object not found", "navigation collision",
             "interaction failure", "other")
@@ -49,6 +51,9 @@ def load(paths) -> list[dict]:
         c = s["config"]
         base = row_name(c)
         tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
+        if s.get("checkpoint") and s.get("policy") != REVISION:          # on a learned map
+            tag += (f" [policy of {s['policy']}]" if "policy" in s
+                    else f" [policy before {REVISION}]")
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
                      "language": c["language"], "base": base, "name": base + tag,
                      "summary": s})

@@ -18,6 +18,17 @@ if os.environ.get("ESCAPE_TEST_XLA_OPT") != "1":
     jax.config.update("jax_disable_most_optimizations", True)
 
 
+@pytest.fixture
+def xla_optimised():
+    """XLA's optimisations on for one test: a test that trains for hundreds of steps is bound
+    by running, not compiling (the learnability test: 128 s with them against 428 s without,
+    alone and in the suite's worker respectively, 2026-12-22)."""
+    before = jax.config.read("jax_disable_most_optimizations")
+    jax.config.update("jax_disable_most_optimizations", False)
+    yield
+    jax.config.update("jax_disable_most_optimizations", before)
+
+
 @pytest.fixture(scope="session")
 def toy_data(tmp_path_factory):
     """The toy trajectory dataset (tests/train/toydata.py), written once per session; the

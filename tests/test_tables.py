@@ -37,3 +37,19 @@ def test_perception_rows_name_their_source_control_and_missing_metrics(tables, t
     assert "| film | film_cpu | real | 40 | 0.2500 | - | - | 0.125 | - |" in table[3]
     with pytest.raises(SystemExit, match="no eval perception lines"):
         tables.load_perception([_write(tmp_path / "empty.jsonl", [])])
+
+
+def test_agent_rows_name_the_checkpoint_and_an_older_policy(tables, tmp_path):
+    def summary(name, perception, **extra):
+        return _write(tmp_path / f"{name}.json", [{
+            "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
+                       "perception": perception, "aep": True}, **extra}])
+
+    rows = tables.load([
+        summary("oracle", "oracle"),                                   # no checkpoint, no tag
+        summary("now", "escape", checkpoint="lift", policy=tables.REVISION),
+        summary("old", "escape", checkpoint="stage 9"),                # before the revision
+        summary("dated", "film", checkpoint="film_cpu", policy="2026-01-01")])
+    assert sorted(r["name"] for r in rows) == [
+        "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]",
+        "film (film_cpu) [policy of 2026-01-01]", "oracle"]

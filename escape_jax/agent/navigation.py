@@ -81,15 +81,16 @@ class NavMap:
                 return navlib.path_to(nav, dist, goal), goal
         return None
 
-    def still_open(self, start: tuple[int, int, int], actions) -> bool:
+    def still_open(self, start: tuple[int, int, int], actions, bumps_only: bool = False) -> bool:
         """Whether every MoveAhead of a planned route still lands on a cell that is not
-        blocked nor mapped as anything but free floor."""
+        blocked nor mapped as anything but free floor (`bumps_only`: not blocked)."""
+        cells = ~self.blocked if bumps_only else self.open
         x, z, k = start
         for a in actions:
             if a == navlib.MOVE:
                 dx, dz = navlib.HEADING[k]
                 x, z = x + dx, z + dz
-                if not (self.inside((x, z)) and self.open[x, z]):
+                if not (self.inside((x, z)) and cells[x, z]):
                     return False
             elif a == navlib.LEFT:
                 k = (k + 3) % 4

@@ -29,6 +29,14 @@ monitor's vector):
              receptacles of the map (opened, looked into, closed again); a sink basin not
              in the map is looked for by its faucet
   give up    Stop after `give_up_after` destinations
+  steady     a learned map changes its mind from one view to the next (a cell is free
+             floor seen one way and furniture the other, a target cell is likelier than
+             another from one heading only). Target cells are kept once seen (until given
+             up); and when the agent has neither moved nor interacted for `stuck_after`
+             steps (replanning at every turn), it trusts its plans for the rest of the
+             episode: a route and its target are dropped only when a MoveAhead fails or the
+             route would enter a cell bumped into. The oracle's map only grows and never
+             keeps the agent idle that long, so neither changes what it does with that map
 
 It never reads the world: only Views, its own integrated pose and the success flags.
 """
@@ -55,6 +63,9 @@ SEARCHED = np.array([cat.CLASS_ID[t] for t in ("Fridge", "Cabinet", "Drawer", "M
 ALTERNATES = {"Knife": "ButterKnife", "ButterKnife": "Knife"}   # either slices
 PROXIES = {"SinkBasin": "Faucet", "Faucet": "SinkBasin"}
 K = 3   # classes asked of perception per step
+# The date of the last change to what the policy does; run summaries record it. Runs before
+# 2026-12-22 lack the steady-map rules, which change nothing on the oracle's map.
+REVISION = "2026-12-22"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +84,7 @@ class PolicyConfig:
     stands_per_target: int = 2    # failed stands before a target cell is given up
     skip_after: int = 2           # failures of an Open/Close/ToggleOff before it is skipped
     min_mask_px: int = 20         # smallest mask component worth acting on (at 300 x 300)
+    stuck_after: int = 30         # steps without moving or interacting: trust the plan
     horizon_min: int = -30
     horizon_max: int = 60
 
@@ -115,6 +127,8 @@ class Policy:
         self.search = None           # {"cls", "cell", "stage": open | check | close}
         self.searched = np.zeros((g, g), bool)
         self.seen = [False] * len(self.subgoals)
+        self.idle = 0                # steps since the last successful move or interaction
+        self.trust_plan = False      # routes are checked up to their next MoveAhead only
         self.mode = "scan"
         self._new_subgoal()
         self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
@@ -149,7 +163,12 @@ class Policy:
             return
         action, kind = self.last
         self.last = None
+        self.stats["actions"] += 1
         ok = bool(last_ok)
+        self.idle = 0 if (ok and action == MOVE) or kind in ("subgoal", "search") else self.idle + 1
+        if self.idle >= self.cfg.stuck_after and not self.trust_plan:
+            self.trust_plan = True
+            self.stats["trusted_after"] = self.stats["actions"]
         if action == MOVE and not ok:
             self.nav.bump(self.nav.cell(*self.pose.ahead()))
             self.route = []
@@ -247,7 +266,8 @@ class Policy:
         slots = self._slots(self._targets())
         if not slots:
             return np.zeros((self.cfg.grid, self.cfg.grid), bool)
-        cells = np.max(view.class_map[slots], 0) > THRESHOLD
+        self.target_seen |= np.max(view.class_map[slots], 0) > THRESHOLD
+        cells = self.target_seen.copy()
         ctx, how = self._context()
         if how == "avoid":
             cells &= ~self.put_cells
@@ -329,6 +349,7 @@ class Policy:
     def _new_subgoal(self) -> None:
         g = self.cfg.grid
         self.suppress = np.zeros((g, g), bool)
+        self.target_seen = np.zeros((g, g), bool)   # the target's cells in any View so far
         self.bad_stands = np.zeros((g, g), bool)
         self.stand_fails = collections.Counter()
         self.attempts = 0
@@ -413,8 +434,10 @@ class Policy:
         return self._issue(self.route.pop(0))
 
     def _route_ok(self, kind) -> bool:
+        """The route of this kind goes on: every MoveAhead still lands on an open cell (when
+        trusting the plan: on a cell not bumped into)."""
         return (self.route_kind == kind and bool(self.route)
-                and self.nav.still_open(self._node(), self.route))
+                and self.nav.still_open(self._node(), self.route, bumps_only=self.trust_plan))
 
     def _approach(self, view, targets):
         if self._route_ok("approach") and self.target_cell is not None and targets[self.target_cell]:

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from escape_jax.agent.policy import REVISION
 from escape_jax.errors import UserError
 from escape_jax.eval import episodes as E
 
@@ -182,6 +183,7 @@ def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool) -> int
     summary = E.summarise(lines)
     summary["config"] = dataclasses.asdict(cfg)
     summary["checkpoint"] = checkpoint_name(cfg)
+    summary["policy"] = REVISION
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     flags = [f for f, on in (("ORACLE perception", cfg.perception == "oracle"),
                              ("GT masks", cfg.perception == "gt-masks"),

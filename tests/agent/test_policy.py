@@ -137,3 +137,48 @@ def test_all_subgoals_done_means_stop():
     p.observe(True)
     assert p.decide(view(p, floor=room())) == ("Stop", None)
     assert p.done and p.ended_by == "stop"
+
+
+def test_a_target_seen_once_stays_the_goal_when_the_map_forgets_it():
+    """A learned map may show the target from one heading only: the agent keeps going to it."""
+    p = policy(aep=False)
+    steps(p, 5, floor=room())                        # the scan
+    acts = []
+    for _ in range(40):
+        p.observe(True)
+        shown = [(12, 18)] if p.pose.yaw == 0 and not acts else []    # seen once, then gone
+        a, _ = p.decide(view(p, floor=room(), target_cells=shown, mask=blob()))
+        acts.append(a)
+        if a == "PickupObject":
+            break
+    assert acts[-1] == "PickupObject" and "MoveAhead_25" in acts
+
+
+def flickering(p):
+    """A View whose free floor depends on the heading: half the room is furniture facing
+    north or south, the other half facing east or west (what no real map does)."""
+    floor = room()
+    if p.pose.yaw % 180 == 0:
+        floor[:, 12:] = False
+    else:
+        floor[:, :12] = False
+    v = view(p, floor=floor)
+    wall = room() & ~floor
+    return v.replace(obstacle=wall, top=np.where(wall, COUNTER, v.top).astype(np.uint8))
+
+
+def test_a_map_that_changes_its_mind_makes_the_agent_trust_its_plan():
+    p = policy()
+    moved = 0
+    for _ in range(120):
+        p.observe(True)
+        a, _ = p.decide(flickering(p))
+        moved += a == "MoveAhead_25"
+    assert p.trust_plan and p.stats["trusted_after"] >= p.cfg.stuck_after
+    assert moved >= 5 and p.nav.visited.sum() > 4
+
+
+def test_a_steady_map_never_makes_the_agent_trust_its_plan():
+    p = policy()
+    steps(p, 120, floor=room())
+    assert not p.trust_plan and "trusted_after" not in p.stats

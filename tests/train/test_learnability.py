@@ -60,6 +60,7 @@ def floor_iou(window, workdir, black: bool) -> float:
     return res["floor_iou"]
 
 
+@pytest.mark.usefixtures("xla_optimised")
 def test_real_frames_fit_the_floor_clearly_better_than_black_ones(window, tmp_path):
     real = floor_iou(window, tmp_path / "real", black=False)
     black = floor_iou(window, tmp_path / "black", black=True)
