@@ -292,7 +292,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--layouts", default=None, help="folder of floor-plan layouts")
     ev.add_argument("--episodes", type=int, default=None,
                     help="this many episodes spread evenly over the split (default: all)")
-    ev.add_argument("--batch", type=int, default=8, help="episodes in lockstep")
+    ev.add_argument("--batch", type=int, default=1,
+                    help="episodes in lockstep (one vmapped perception step); 1 is fastest on a "
+                         "2-core CPU, where one lane already keeps both cores busy and the "
+                         "policy is Python per episode; raise it on a GPU")
     ev.add_argument("--perception", default="escape",
                     choices=("escape", "gt-masks", "film", "oracle"),
                     help="what the agent sees through (agent/perception.py); film needs "

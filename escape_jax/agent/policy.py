@@ -128,7 +128,7 @@ class Policy:
         self.searched = np.zeros((g, g), bool)
         self.seen = [False] * len(self.subgoals)
         self.idle = 0                # steps since the last successful move or interaction
-        self.trust_plan = False      # routes are checked up to their next MoveAhead only
+        self.trust_plan = False      # routes are then checked against bumps only
         self.mode = "scan"
         self._new_subgoal()
         self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))

@@ -122,7 +122,7 @@ def reuse_lines(src, cfg: EvalConfig, ids: set[str]) -> list[dict]:
     return [l for l in lines if l["id"] in ids]
 
 
-def main(cfg: EvalConfig, out=None, batch: int = 8, shard=(0, 1), resume: bool = False,
+def main(cfg: EvalConfig, out=None, batch: int = 1, shard=(0, 1), resume: bool = False,
          video=None, as_json: bool = False, quiet: bool = False, reuse=None) -> int:
     from escape_jax.agent import perception as P
     from escape_jax.progress import Progress

@@ -122,6 +122,27 @@ def fit_readout(evidence, offset, label, gain, bias, pos_weight: float, iters: i
     return np.asarray(theta[0]), np.asarray(theta[1]), before, float(_bce(theta, *data, pw))
 
 
+def iou_bias(evidence, offset, label, gain, bias) -> np.ndarray:
+    """f32[87]: for each class with positive rows, the bias whose decision offset + gain * E
+    + bias > 0 has the highest IoU on the rows (exact: the rows' scores sorted, true and
+    false positives counted down from the top); the given bias for the others. BCE, even
+    weighted, aims at probabilities, the map's metric at the IoU of a thresholded map."""
+    z = np.asarray(offset, np.float32) + np.asarray(evidence, np.float32) * np.asarray(gain)
+    y = np.asarray(label, bool)
+    out = np.array(bias, np.float32)
+    for c in np.nonzero(y.any(0))[0]:
+        order = np.argsort(-z[:, c], kind="stable")
+        zs, ys = z[order, c], y[order, c]
+        tp = np.cumsum(ys)
+        fp = np.cumsum(~ys)
+        last = np.r_[zs[1:] != zs[:-1], True]        # cut only between distinct scores
+        iou = np.where(last, tp / (ys.sum() + fp), -1.0)
+        k = int(np.argmax(iou))
+        below = zs[k + 1] if k + 1 < len(zs) else zs[k] - 1.0
+        out[c] = -0.5 * (zs[k] + below)             # the cut half-way to the next score
+    return out
+
+
 def readout_miou(evidence, offset, label, gain, bias) -> float:
     """Mean IoU over the classes present of (offset + gain * E + bias > 0) on the rows."""
     pred = offset + evidence * gain + bias > 0
@@ -131,12 +152,14 @@ def readout_miou(evidence, offset, label, gain, bias) -> float:
 
 
 def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.0),
-              holdout: int = 20, quiet: bool = False, name: str | None = None) -> dict:
+              holdout: int = 20, quiet: bool = False, name: str | None = None,
+              iou_cut: bool = False) -> dict:
     """Fit the readout of the exported folder `src` on the first `trajectories` trajectories
-    of `data`, once per BCE positive weight, keep the fit with the best map mIoU on the
-    next `holdout` trajectories (training data, never an evaluation split), and export the
-    result to `out` (its meta records the calibration, and `name`, the label run summaries
-    give the checkpoint). Returns the fit's figures."""
+    of `data`, once per BCE positive weight (with `iou_cut`, each fit also with every class's
+    bias moved to the cut of best IoU on the fitted rows), keep the fit with the best map
+    mIoU on the next `holdout` trajectories (training data, never an evaluation split), and
+    export the result to `out` (its meta records the calibration, and `name`, the label run
+    summaries give the checkpoint). Returns the fit's figures."""
     from escape_jax.eval.run_perception import load_perception, perception_config
 
     if not perception_config(src)[1].lift:        # from the meta alone, before any parameter
@@ -150,8 +173,12 @@ def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.
     fits = []
     for pw in pos_weights:
         gain, bias, before, after = fit_readout(*rows, r["gain"], r["bias"], float(pw))
-        fits.append({"pos_weight": float(pw), "loss_before": before, "loss_after": after,
-                     "holdout_miou": readout_miou(*held, gain, bias), "fit": (gain, bias)})
+        for cut in ("bce", "iou") if iou_cut else ("bce",):
+            if cut == "iou":
+                bias = iou_bias(*rows, gain, bias)
+            fits.append({"pos_weight": float(pw), "bias": cut, "loss_before": before,
+                         "loss_after": after, "holdout_miou": readout_miou(*held, gain, bias),
+                         "fit": (gain, bias)})
     best = max(fits, key=lambda f: f["holdout_miou"])
     gain, bias = best["fit"]
     new = jax.tree_util.tree_map(lambda x: x, params)
@@ -173,17 +200,28 @@ def main(argv=None) -> int:
     ap.add_argument("--data", required=True, help="training dataset (escape alfred collect)")
     ap.add_argument("--out", required=True, help="folder for the calibrated export")
     ap.add_argument("--trajectories", type=int, default=40)
+    ap.add_argument("--iou-bias", action="store_true",
+                    help="also try each fit with every class's bias at its best IoU")
+    ap.add_argument("--pos-weights", default="1,3,10",
+                    help="BCE positive weights to fit, comma-separated")
     ap.add_argument("--name", default=None, help="the checkpoint's label in run summaries")
     ap.add_argument("--holdout", type=int, default=20,
                     help="trajectories after those fitted on that choose the BCE weight")
     a = ap.parse_args(argv)
     if Path(a.out).resolve() == Path(a.src).resolve():
         raise SystemExit("--out must differ from the source folder (it is replaced whole)")
-    info = calibrate(a.src, a.data, a.out, a.trajectories, holdout=a.holdout, name=a.name)
+    try:
+        weights = tuple(float(w) for w in a.pos_weights.split(","))
+    except ValueError:
+        raise SystemExit(f"--pos-weights: comma-separated numbers, got {a.pos_weights!r}")
+    info = calibrate(a.src, a.data, a.out, a.trajectories, weights, a.holdout, name=a.name,
+                     iou_cut=a.iou_bias)
     for f in info["fits"]:
-        print(f"pos_weight {f['pos_weight']:g}: weighted BCE {f['loss_before']:.4f} -> "
-              f"{f['loss_after']:.4f}, held-out map mIoU {f['holdout_miou']:.4f}")
-    print(f"calibrated {a.src} -> {a.out} (pos_weight {info['pos_weight']:g}; held-out map "
+        print(f"pos_weight {f['pos_weight']:g}, {f['bias']} bias: weighted BCE "
+              f"{f['loss_before']:.4f} -> {f['loss_after']:.4f}, held-out map mIoU "
+              f"{f['holdout_miou']:.4f}")
+    print(f"calibrated {a.src} -> {a.out} (pos_weight {info['pos_weight']:g}, {info['bias']} "
+          f"bias; held-out map "
           f"mIoU {info['holdout_miou_before']:.4f} -> {info['holdout_miou']:.4f}, "
           f"{info['rows']} cells fitted)")
     return 0

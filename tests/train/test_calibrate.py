@@ -11,7 +11,7 @@ import pytest
 from escape_jax import mapping
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
-from escape_jax.train.calibrate import calibrate, fit_readout
+from escape_jax.train.calibrate import calibrate, fit_readout, iou_bias, readout_miou
 from escape_jax.train.checkpoint import read_meta, save_params
 from escape_jax.eval.run_perception import load_perception
 
@@ -29,14 +29,32 @@ def test_fit_finds_the_threshold_of_the_evidence():
     np.testing.assert_allclose((7.0 - bias) / gain, [0.2, 0.5, 0.8], atol=0.03)
 
 
+def test_the_iou_bias_cuts_where_the_classes_separate():
+    rng = np.random.default_rng(1)
+    e = rng.uniform(0, 1, (3000, 2)).astype(np.float32)
+    y = e > np.array([0.3, 0.7])
+    y[:, 1] ^= rng.uniform(size=3000) < 0.05          # class 1 is noisy
+    off, gain = np.full_like(e, -2.0), np.full(2, 10.0)
+    bias = iou_bias(e, off, y, gain, np.zeros(2))
+    np.testing.assert_allclose((2.0 - bias[0]) / gain[0], 0.3, atol=0.005)   # exact for class 0
+    assert readout_miou(e[:, :1], off[:, :1], y[:, :1], gain[:1], bias[:1]) == 1.0
+    for b in (bias[1] - 0.5, bias[1] + 0.5):          # no other cut does better on the rows
+        assert readout_miou(e[:, 1:], off[:, 1:], y[:, 1:], gain[1:], np.array([b])) <= \
+            readout_miou(e[:, 1:], off[:, 1:], y[:, 1:], gain[1:], bias[1:])
+    untouched = iou_bias(e, off, np.zeros_like(y), gain, np.array([0.5, -0.5]))
+    np.testing.assert_array_equal(untouched, [0.5, -0.5])   # no positive rows: as given
+
+
 def test_calibrate_changes_only_the_readout_and_records_itself(toy_data, tmp_path):
     params = mapping.init_params(0, LIFT)
     meta = {"kind": "perception", "mapping": dataclasses.asdict(LIFT),
             "step": 3}
     src = save_params(tmp_path / "src", params, meta, 3)
     info = calibrate(src, toy_data, tmp_path / "cal", trajectories=1, holdout=1,
-                     pos_weights=(1.0, 4.0), quiet=True)
+                     pos_weights=(1.0, 4.0), quiet=True, iou_cut=True)
     assert info["rows"] > 0 and all(f["loss_after"] < f["loss_before"] for f in info["fits"])
+    assert [(f["pos_weight"], f["bias"]) for f in info["fits"]] == [
+        (1.0, "bce"), (1.0, "iou"), (4.0, "bce"), (4.0, "iou")]
     assert info["holdout_miou"] == max(f["holdout_miou"] for f in info["fits"])
     new, _, new_meta = load_perception(tmp_path / "cal")
     assert new_meta["calibration"]["pos_weight"] == info["pos_weight"]
