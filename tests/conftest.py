@@ -21,8 +21,8 @@ if os.environ.get("ESCAPE_TEST_XLA_OPT") != "1":
 @pytest.fixture
 def xla_optimised():
     """XLA's optimisations on for one test: a test that trains for hundreds of steps is bound
-    by running, not compiling (the learnability test: 128 s with them against 428 s without,
-    alone and in the suite's worker respectively, 2026-12-22)."""
+    by running, not compiling (the learnability test: 140 s alone with them, 428 s of its
+    worker in the suite without them, 2026-12-22)."""
     before = jax.config.read("jax_disable_most_optimizations")
     jax.config.update("jax_disable_most_optimizations", False)
     yield
