@@ -128,7 +128,6 @@ class Policy:
         self.searched = np.zeros((g, g), bool)
         self.seen = [False] * len(self.subgoals)
         self.idle = 0                # steps since the last successful move or interaction
-        self.trust_plan = False      # routes are then checked against bumps only
         self.mode = "scan"
         self._new_subgoal()
         self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
@@ -137,6 +136,11 @@ class Policy:
     # -- the step ------------------------------------------------------------------------------
     def subgoal(self):
         return self.subgoals[self.k] if self.k < len(self.subgoals) else None
+
+    @property
+    def trust_plan(self) -> bool:
+        """Routes are checked against bumps only (the map changed its mind too often)."""
+        return "trusted_after" in self.stats
 
     def pose_array(self) -> np.ndarray:
         return self.pose.array(self.cfg.cell)
@@ -167,7 +171,6 @@ class Policy:
         ok = bool(last_ok)
         self.idle = 0 if (ok and action == MOVE) or kind in ("subgoal", "search") else self.idle + 1
         if self.idle >= self.cfg.stuck_after and not self.trust_plan:
-            self.trust_plan = True
             self.stats["trusted_after"] = self.stats["actions"]
         if action == MOVE and not ok:
             self.nav.bump(self.nav.cell(*self.pose.ahead()))
