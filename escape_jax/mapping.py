@@ -10,7 +10,7 @@ Shapes for one episode (vmap adds a leading batch axis to every leaf):
   Observation.rgb   u8|f32[H, W, 3] (any square size; resized to cfg.image_size)
   Observation.pose  f32[4]          (x, z, yaw_deg, horizon_deg)
   Memory.features   f32[G, G, C]    indexed [ix, iz]
-  outputs.map_logits f32[G, G, 87]; outputs.feat2d f32[S/8, S/8, mask_dim];
+  outputs.map_logits f32[G, G, 87]; outputs.feat2d f32[S/8, S/8, mask_dim] (S/4 with fine_masks);
   outputs.visible   bool[G, G]      (some pillar anchor of the cell is in view)
 """
 
@@ -51,7 +51,7 @@ class Observation:
 @struct.dataclass
 class MappingOutputs:
     map_logits: jax.Array        # f32[G, G, 87]
-    feat2d: jax.Array            # f32[h, w, mask_dim] 2D object features (stride 8)
+    feat2d: jax.Array            # f32[h, w, mask_dim] 2D object features (stride 8 or 4)
     visible: jax.Array           # bool[G, G]
     depth_logits: jax.Array | None = None   # f32[h, w, bins] with a depth head (training)
 

@@ -40,9 +40,10 @@ def test_step_shapes_tiny(params):
     assert masks.shape == (2, 64, 64) and bool(jnp.all(jnp.isfinite(masks)))
 
 
-@pytest.mark.parametrize("name,size,feat", [("cpu", 128, 16), ("paper", 300, 38)])
-def test_step_shapes_big_presets_eval_shape(name, size, feat):
-    cfg = MappingConfig.preset(name)
+@pytest.mark.parametrize("name,size,feat,kw", [("cpu", 128, 16, {}), ("paper", 300, 38, {}),
+                                                ("cpu", 128, 32, {"fine_masks": True})])
+def test_step_shapes_big_presets_eval_shape(name, size, feat, kw):
+    cfg = MappingConfig.preset(name, **kw)
     p = jax.eval_shape(lambda: mp.init_params(0, cfg))
     mem = jax.eval_shape(lambda pp: mp.init_memory(pp, cfg), p)
     obs = mp.Observation(rgb=jax.ShapeDtypeStruct((300, 300, 3), jnp.uint8),
@@ -50,7 +51,7 @@ def test_step_shapes_big_presets_eval_shape(name, size, feat):
     new, out = jax.eval_shape(mp.mapping_step, p, mem, obs)
     assert new.features.shape == (100, 100, cfg.embed_dim)
     assert out.map_logits.shape == (100, 100, 87) and out.feat2d.shape == (feat, feat, cfg.mask_dim)
-    assert cfg.feature_shapes()[0] == (feat, feat)
+    assert cfg.feature_shapes()[0] == (feat // (2 if cfg.fine_masks else 1),) * 2
 
 
 @pytest.mark.parametrize("grid", [80, 120])

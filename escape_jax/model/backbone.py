@@ -1,4 +1,5 @@
-"""ResNet-18 / ResNet-50 feature extractors (flax linen) returning stride 8, 16, 32 maps.
+"""ResNet-18 / ResNet-50 feature extractors (flax linen) returning stride 8, 16, 32 maps
+(and, on request, the stride-4 stage for finer 2D masks).
 
 Normalisation is GroupNorm, not BatchNorm: batch statistics would couple the frames of a
 scanned episode and the episodes of a batch, and need a mutable `batch_stats` collection
@@ -78,10 +79,12 @@ ARCHS = {"resnet18": (BasicBlock, (2, 2, 2, 2)), "resnet50": (Bottleneck, (3, 4,
 
 class ResNet(nn.Module):
     """Returns the stage 2, 3, 4 outputs (strides 8, 16, 32) of a [B, H, W, 3] batch (the
-    batch axis is required: GroupNorm normalises everything but axis 0)."""
+    batch axis is required: GroupNorm normalises everything but axis 0); with `stride4` the
+    stage-1 output (stride 4) comes first."""
 
     arch: str = "resnet18"
     width: int = 64
+    stride4: bool = False
 
     @nn.compact
     def __call__(self, x) -> Sequence[jax.Array]:
@@ -93,27 +96,39 @@ class ResNet(nn.Module):
             for i in range(depth):
                 stride = 2 if (stage > 0 and i == 0) else 1
                 x = block(self.width * 2 ** stage, stride, name=f"layer{stage + 1}_{i}")(x)
-            if stage > 0:
+            if stage > 0 or self.stride4:
                 feats.append(x)
         return feats
 
 
 class Backbone(nn.Module):
     """ResNet + a 1x1 projection of each level to C channels with GroupNorm (BEVFormer's neck
-    reduced to its lateral convs)."""
+    reduced to its lateral convs).
+
+    Returns (fine, levels): levels the projected strides 8, 16, 32; fine the projected stride-4
+    stage with `fine`, else None. Its GroupNorm scale starts at zero, so a head trained
+    without it starts from the same features (the fine level adds nothing until trained).
+    """
 
     arch: str
     width: int
     channels: int
+    fine: bool = False
 
     @nn.compact
     def __call__(self, x):
-        feats = ResNet(self.arch, self.width, name="resnet")(x)
+        feats = ResNet(self.arch, self.width, self.fine, name="resnet")(x)
+        fine = None
+        if self.fine:
+            y = nn.Conv(self.channels, (1, 1), use_bias=True, name="proj_fine")(feats[0])
+            fine = nn.GroupNorm(num_groups=groups_for(self.channels), epsilon=1e-5,
+                                scale_init=nn.initializers.zeros, name="proj_fine_norm")(y)
+            feats = feats[1:]
         outs = []
         for lvl, f in enumerate(feats):
             y = nn.Conv(self.channels, (1, 1), use_bias=True, name=f"proj{lvl}")(f)
             outs.append(norm(self.channels, f"proj_norm{lvl}")(y))
-        return feats, outs
+        return fine, outs
 
 
 def image_mean_std() -> tuple[jax.Array, jax.Array]:

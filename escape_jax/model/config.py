@@ -76,11 +76,18 @@ class MappingConfig:
     depth_evidence: bool = False   # OME's geometry also gets, per anchor, the predicted shares
                                    # of its pixel at and nearer than its depth (hit / hidden /
                                    # free space; needs depth_bins and ome_geometry)
+    fine_masks: bool = False       # the 2D object features (so the masks and the lifted
+                                   # evidence) at stride 4: the pixel head also reads the
+                                   # ResNet's stride-4 stage (issue 22, item 4)
     lift: bool = False             # the map also reads lifted class evidence: each cell's probes
                                    # (anchors + floor point) see the class masks where the
                                    # predicted depth puts the pixel at the probe, kept as a
                                    # running maximum in the memory (model/lift.py; needs
                                    # depth_bins and class_embed)
+    lift_width: float = 0.0        # > 0: a lift probe's depth weight is a triangle of this
+                                   # half-width (metres) around its pixel's expected depth
+                                   # (FILM's point depth) instead of the predicted share of
+                                   # the 0.5 m bin triangle at the probe's depth
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -114,6 +121,8 @@ class MappingConfig:
             raise UserError("lift reads the class vectors' masks where the depth head puts "
                             "each pixel: needs depth_bins > 0 and class_embed=True (not "
                             "static_queries)")
+        if self.lift_width < 0:
+            raise UserError(f"lift_width must be >= 0 metres, got {self.lift_width}")
         if self.depth_evidence and not self.ome_geometry:
             raise UserError("depth_evidence reaches OME through its geometry: needs "
                              "ome_geometry=True")

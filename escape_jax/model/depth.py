@@ -88,3 +88,18 @@ def anchor_evidence(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.A
 def anchor_weights(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:
     """f32[N, D]: the share of each anchor's pixel at the anchor's depth (`anchor_evidence`)."""
     return anchor_evidence(depth_logits, uv, anchor_depth, cfg)[..., 0]
+
+
+def point_evidence(depth_logits, uv, probe_depth, cfg: MappingConfig) -> jax.Array:
+    """f32[N, P]: `lift_width`'s probe weights: 1 - |probe depth - d| / lift_width (at least
+    0), d the expected depth of the probe's pixel (bilinear, renormalised at the border),
+    zero off the image and behind the camera."""
+    from escape_jax import geometry
+
+    expect = jnp.sum(jax.nn.softmax(depth_logits, -1) * bin_centres(cfg), -1, keepdims=True)
+    both = sample_at(jnp.concatenate([expect, jnp.ones_like(expect)], -1), uv,
+                     cfg.dense_sampling)                          # N, P, 2 (depth, inside)
+    inside = both[..., 1]
+    d = both[..., 0] / jnp.maximum(inside, 1e-6)
+    near = jax.nn.relu(1.0 - jnp.abs(probe_depth - d) / cfg.lift_width)
+    return jnp.where((probe_depth > geometry.EPS) & (inside > 1e-6), inside * near, 0.0)

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from escape_jax import geometry
 from escape_jax.model.backbone import Backbone, image_mean_std
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.depth import anchor_evidence
+from escape_jax.model.depth import anchor_evidence, point_evidence
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
 from escape_jax.model.heads import DepthHead, MapHead, PixelHead
@@ -96,7 +96,7 @@ class EpisodicSpatialMemory(nn.Module):
         cfg = self.cfg
         rows = 1 if cfg.shared_query else cfg.num_cells
         self.queries = self.param("queries", nn.initializers.normal(1.0), (rows, cfg.embed_dim))
-        self.backbone = Backbone(cfg.backbone, cfg.width, cfg.embed_dim)
+        self.backbone = Backbone(cfg.backbone, cfg.width, cfg.embed_dim, cfg.fine_masks)
         self.encoder = Encoder(cfg)
         self.map_head = MapHead(cfg)
         self.pixel_head = PixelHead(cfg)
@@ -124,28 +124,26 @@ class EpisodicSpatialMemory(nn.Module):
         None without `lift`).
         """
         cfg = self.cfg
-        # conv stacks get a batch axis of 1: flax GroupNorm treats axis 0 as the batch
-        _, levels = self.backbone(x[None])
-        feat2d = self.pixel_head(levels)[0]
-        depth = self.depth_head(levels)[0] if cfg.depth_bins else None
+        feat2d, depth, levels = self._image(x)
         levels = [f[0] for f in levels]
         hit = jnp.any(valid, -1)
         sel = None
         if cfg.ome_slots < cfg.num_cells:
             sel = select_cells(hit, dist, cfg.ome_slots)
         anchor_w, evidence = None, None
-        if cfg.depth_weighting or cfg.depth_evidence or cfg.lift:
+        if cfg.depth_weighting or cfg.depth_evidence or (cfg.lift and not cfg.lift_width):
             shares = anchor_evidence(depth, probe_uv, probe_depth, cfg)       # N, D + 1, 2
             anchor_w = shares[:, :-1, 0] if cfg.depth_weighting else None
-            if cfg.depth_evidence:
-                floor_seen = (probe_depth[:, -1] > geometry.EPS) & jnp.all(
-                    (probe_uv[:, -1] > 0) & (probe_uv[:, -1] < 1), -1)
-                geo = jnp.concatenate([geo, shares.reshape(shares.shape[0], -1),
-                                       floor_seen[:, None].astype(geo.dtype)], -1)
-            if cfg.lift:
-                now = cell_evidence(self.grounder.class_logits(feat2d), shares[..., 0],
-                                    probe_uv, cfg)
-                evidence = jnp.maximum(prev_evidence, now)
+        if cfg.depth_evidence:
+            floor_seen = (probe_depth[:, -1] > geometry.EPS) & jnp.all(
+                (probe_uv[:, -1] > 0) & (probe_uv[:, -1] < 1), -1)
+            geo = jnp.concatenate([geo, shares.reshape(shares.shape[0], -1),
+                                   floor_seen[:, None].astype(geo.dtype)], -1)
+        if cfg.lift:
+            at = (point_evidence(depth, probe_uv, probe_depth, cfg) if cfg.lift_width
+                  else shares[..., 0])
+            now = cell_evidence(self.grounder.class_logits(feat2d), at, probe_uv, cfg)
+            evidence = jnp.maximum(prev_evidence, now)
         mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
                            geo if cfg.ome_geometry else None, anchor_w)
         logits = self.map_head(mem)
@@ -160,9 +158,16 @@ class EpisodicSpatialMemory(nn.Module):
 
     def pixels_and_depth(self, x):
         """(`pixels`, depth logits f32[h, w, bins] or None without a depth head)."""
-        _, levels = self.backbone(x[None])
+        return self._image(x)[:2]
+
+    def _image(self, x):
+        """The image side of a normalised frame: (2D object features f32[h, w, D], depth
+        logits or None, the projected levels [f32[1, H_l, W_l, C]] OME samples)."""
+        # conv stacks get a batch axis of 1: flax GroupNorm treats axis 0 as the batch
+        fine, levels = self.backbone(x[None])
+        feat2d = self.pixel_head(levels if fine is None else [fine, *levels])[0]
         depth = self.depth_head(levels)[0] if self.cfg.depth_bins else None
-        return self.pixel_head(levels)[0], depth
+        return feat2d, depth, levels
 
     def ground(self, mem, map_logits, feat2d, class_ids):
         return self.grounder(mem, map_logits, feat2d, class_ids)

@@ -4,8 +4,9 @@ The map head turns each memory cell into 87 logits (multi-hot, trained with BCE)
 bias starts at the logit of a 1% prior, as positives are rare (RetinaNet's initialisation), so
 training does not spend its first steps pushing every logit down. The pixel
 head maps backbone features to the 2D object features that grounding queries compare with:
-a small FPN-style top-down sum of the three projected levels at stride 8, then conv-GN-ReLU-
-conv; mask logits are formed at stride 8 and upsampled (dot product and bilinear upsampling
+a small FPN-style top-down sum of the three projected levels at stride 8 (at stride 4 with
+`fine_masks`, which adds the stride-4 stage below them), then conv-GN-ReLU-conv; mask logits
+are formed at that stride and upsampled (dot product and bilinear upsampling
 commute, so this equals upsampling the features first at a fraction of the cost). The depth
 head (`depth_bins > 0`) has the same form and predicts a distribution over depth bins.
 """
@@ -39,7 +40,7 @@ def upsample(x, shape):
 
 
 def top_down(levels):
-    """FPN-style sum of levels [f32[B, H_l, W_l, C]] (strides 8, 16, 32) at stride 8."""
+    """FPN-style sum of levels [f32[B, H_l, W_l, C]] (finest first) at the finest level."""
     top = levels[-1]
     for f in reversed(levels[:-1]):
         top = f + jax.vmap(upsample, in_axes=(0, None))(top, f.shape[1:3])
@@ -54,7 +55,7 @@ class ConvHead(nn.Module):
 
     @nn.compact
     def __call__(self, levels):
-        """levels [f32[B, H_l, W_l, C]] (strides 8, 16, 32) -> f32[B, H_0, W_0, out]."""
+        """levels [f32[B, H_l, W_l, C]] (finest first) -> f32[B, H_0, W_0, out]."""
         y = nn.Conv(self.hidden, (3, 3), padding=((1, 1), (1, 1)), use_bias=False,
                     name="conv1")(top_down(levels))
         y = nn.relu(norm(self.hidden, "norm1")(y))
@@ -62,7 +63,8 @@ class ConvHead(nn.Module):
 
 
 def PixelHead(cfg: MappingConfig, name: str | None = None) -> ConvHead:
-    """The 2D object features (mask_dim channels at stride 8) that grounding queries score."""
+    """The 2D object features (mask_dim channels at the finest level's stride: 8, or 4 with
+    `fine_masks`) that grounding queries score."""
     return ConvHead(cfg.mask_dim, cfg.mask_dim, name=name)
 
 

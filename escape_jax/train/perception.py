@@ -239,7 +239,7 @@ def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainSta
 
 FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
              "ome_anchor_prior", "ome_geometry", "depth_bins", "depth_max",
-             "depth_weighting", "depth_evidence", "lift")   # same params otherwise, or new ones kept
+             "depth_weighting", "depth_evidence", "lift", "fine_masks", "lift_width")   # same params otherwise, or new ones kept
                                                     # at their initialisation
 
 
@@ -256,6 +256,13 @@ def _start_from(folder: str, mcfg: MappingConfig, fresh):
                                             if f.name in FREE_KEYS})
     loaded, _ = load_params(folder, mapping.init_params(0, like_cfg))
     have = {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(loaded)[0]}
+    want = {jax.tree_util.keystr(k) for k, _ in jax.tree_util.tree_flatten_with_path(fresh)[0]}
+    dropped = sorted(k for k in have if k not in want)
+    if dropped:
+        raise CheckpointError(f"{folder}: its switches ({', '.join(sorted(FREE_KEYS))} as in "
+                              f"its meta.json) have parameters this config lacks, which would "
+                              f"be dropped: {', '.join(dropped[:4])}{' ...' if len(dropped) > 4 else ''}; "
+                              f"set the same switches (--map-set)")
     return jax.tree_util.tree_map_with_path(
         lambda k, v: have.get(jax.tree_util.keystr(k), v), fresh)
 

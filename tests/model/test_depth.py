@@ -10,7 +10,7 @@ from escape_jax import mapping
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.depth import (anchor_evidence, anchor_weights, bin_centres, depth_loss,
-                                    depth_target, soft_bins)
+                                    depth_target, point_evidence, soft_bins)
 from escape_jax.model.esm import GEO_FEATURES, cell_geometry, cell_projection
 
 CFG = MappingConfig.tiny(depth_bins=8, depth_max=4.0)      # bins 0.5 m wide, centres .25..3.75
@@ -74,6 +74,20 @@ def test_cell_geometry_agrees_with_the_projection():
     g = CFG.grid_size
     ahead = (g // 2 + 1 + 4) * g + (g // 2 - 2)             # world (1.25, -0.5) = pose + (1, 0)
     np.testing.assert_allclose(np.asarray(geo[ahead, :3]), [0.5, 0.0, 0.5], atol=1e-6)
+
+
+def test_point_evidence_is_a_narrow_triangle_around_the_expected_depth():
+    """Pixels certain of 1.25 m, lift_width 0.25 m: a probe at 1.25 m gets 1, at 1.125 m a
+    half, at 1.0 m (half a bin off, where the bins' triangle still gives 0.5) nothing; off the
+    image and behind the camera nothing."""
+    cfg = MappingConfig.tiny(depth_bins=8, depth_max=4.0, lift_width=0.25)
+    logits = jnp.full((4, 4, 8), -30.0).at[..., 2].set(30.0)
+    uv = jnp.array([[[0.5, 0.5], [0.3, 0.6], [0.5, 0.5], [1.7, 0.5], [0.5, 0.5]]])
+    depth = jnp.array([[1.25, 1.125, 1.0, 1.25, -1.25]])
+    w = np.asarray(point_evidence(logits, uv, depth, cfg))
+    np.testing.assert_allclose(w, [[1.0, 0.5, 0.0, 0.0, 0.0]], atol=1e-5)
+    with pytest.raises(UserError, match="lift_width"):
+        MappingConfig.tiny(lift_width=-1.0)
 
 
 def test_switches_keep_params_apart_and_validate():

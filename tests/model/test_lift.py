@@ -2,6 +2,8 @@
 the memory, its geometry (moving the grid's origin by whole cells moves the evidence by the same
 cells) and the config's checks."""
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -36,16 +38,18 @@ def _frame(seed):
     return np.random.default_rng(seed).integers(0, 255, (32, 32, 3), np.uint8)
 
 
-def test_the_memory_keeps_the_running_maximum_and_unseen_cells_stay_empty():
-    params = mapping.init_params(0, CFG)
-    mem = mapping.init_memory(params, CFG)
+@pytest.mark.parametrize("width", [0.0, 2.0])   # an untrained head expects ~3 m
+def test_the_memory_keeps_the_running_maximum_and_unseen_cells_stay_empty(width):
+    cfg = dataclasses.replace(CFG, lift_width=width)       # the bins' share / point depth
+    params = mapping.init_params(0, cfg)
+    mem = mapping.init_memory(params, cfg)
     assert mem.evidence.shape == (16, 16, 87) and float(mem.evidence.max()) == 0.0
     seen, in_view = [], np.zeros(256, bool)
     for t, yaw in enumerate((0.0, 90.0, 180.0)):
         obs = mapping.observation(_frame(t), 0.0, 0.0, yaw, 30.0)
         mem, out = mapping.mapping_step(params, mem, obs)
         seen.append(np.asarray(mem.evidence))
-        _, uv, depth = cell_geometry(CFG, obs.pose, mem.origin)
+        _, uv, depth = cell_geometry(cfg, obs.pose, mem.origin)
         # bilinear reads reach half a feature pixel (1/8 of a 4-pixel map) past the edge
         uv = np.asarray(uv)
         on = np.all((uv > -0.125) & (uv < 1.125), -1) & (np.asarray(depth) > 0)

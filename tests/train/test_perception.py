@@ -120,6 +120,14 @@ def test_init_starts_from_an_exported_run(runs, tmp_path):
     assert int(start.step) == 0
     with pytest.raises(CheckpointError, match="embed_dim"):
         init_state(MappingConfig.tiny(embed_dim=32), tuned, tx)
+    # the other way round, the class_embed table would be dropped: refused, not ignored
+    from escape_jax.train.checkpoint import save_params
+    from escape_jax.train.perception import run_meta
+
+    richer = MappingConfig.tiny(pooling="soft", class_embed=True)
+    fine = save_params(tmp_path / "stage2", start.params, run_meta(CFG, richer, "data"), 0)
+    with pytest.raises(CheckpointError, match="class_embed"):
+        init_state(mcfg, dataclasses.replace(CFG, init=str(fine)), tx)
     with pytest.raises(CheckpointError, match="no meta.json"):
         init_state(mcfg, dataclasses.replace(CFG, init=str(tmp_path / "nowhere")), tx)
 
