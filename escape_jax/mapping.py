@@ -27,6 +27,7 @@ from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import (EpisodicSpatialMemory, camera_distance, cell_geometry,
                                   cell_projection, normalise_frame)
 from escape_jax.model.heads import upsample
+from escape_jax.model.lift import evidence_channels
 
 Params = Any
 
@@ -39,7 +40,8 @@ class Memory:
     origin: jax.Array            # f32[2] world (x, z) of cell (G//2, G//2)'s centre
     t: jax.Array                 # i32[]  frames seen
     cfg: MappingConfig = struct.field(pytree_node=False)
-    evidence: jax.Array | None = None   # f32[G, G, 87] lifted class evidence so far (`lift`)
+    evidence: jax.Array | None = None   # f32[G, G, 87 (+1)] lifted class evidence so far
+                                        # (`lift`; model/lift.py)
 
 
 @struct.dataclass
@@ -67,7 +69,7 @@ def _dummy_inputs(cfg: MappingConfig):
     uv, valid = cell_projection(cfg, jnp.zeros(4), jnp.zeros(2))
     geometry = cell_geometry(cfg, jnp.zeros(4), jnp.zeros(2))
     return (jnp.zeros((s, s, 3)), uv, valid, jnp.zeros((n, cfg.embed_dim)), jnp.zeros(n),
-            *geometry, jnp.zeros((n, cfg.num_classes)))
+            *geometry, jnp.zeros((n, evidence_channels(cfg))))
 
 
 def init_params(seed: int, cfg: MappingConfig) -> Params:
@@ -95,7 +97,7 @@ def init_memory(params: Params, cfg: MappingConfig, origin=(0.0, 0.0)) -> Memory
     """M_{-1} of a new episode centred on world (x, z) `origin`: the learned memory queries."""
     feats = EpisodicSpatialMemory(cfg).apply(params, method=EpisodicSpatialMemory.initial_memory)
     g = cfg.grid_size
-    evidence = jnp.zeros((g, g, cfg.num_classes)) if cfg.lift else None
+    evidence = jnp.zeros((g, g, evidence_channels(cfg))) if cfg.lift else None
     return Memory(features=feats.reshape(g, g, cfg.embed_dim),
                   origin=jnp.asarray(origin, jnp.float32).reshape(2), t=jnp.int32(0), cfg=cfg,
                   evidence=evidence)

@@ -2,13 +2,16 @@
 # The FILM-style depth-projection baseline (issue 23, `--perception film`): the cpu
 # checkpoint's backbone, 2D pixel head and class vectors trained on, with a depth head
 # (`escape train film`: the image objective on single frames, depth from the renderer as
-# supervision, none at run time), exported to runs/film_cpu/export; then its map, masks and
-# depth scored on dev_unseen with real and black frames, beside the same checkpoint read as
-# ESCAPE's memory. SHIP=1 copies the export to the package's film_cpu (what `--perception film`
-# reads by default). Re-running skips the finished training and resumes a stopped one.
-# The shipped film_cpu started from the stage-9 perception_cpu that the package shipped until
-# 2026-12-22 (commit 7524339; since then perception_cpu is the lifted-evidence memory that
-# experiments/perception_lift.sh trains from film_cpu): it is taken from git unless INIT is set.
+# supervision, none at run time), in two stages:
+#  1. 600 steps from the stage-9 perception_cpu that the package shipped until 2026-12-22
+#     (commit 7524339, taken from git unless INIT is set) -> runs/film_cpu/export (shipped as
+#     film_cpu until 2026-12-22, second session of the day);
+#  2. 1200 steps more from that export with the 2D features at stride 4 (`fine_masks`,
+#     issue 22 item 4) -> runs/film_cpu_s4/export (shipped since).
+# Then its map, masks and depth are scored on dev_unseen with real and black frames. SHIP=1
+# copies the stage-2 export to the package's film_cpu (what `--perception film` reads by
+# default; experiments/perception_lift.sh starts ESCAPE's memory from it). Re-running skips
+# finished stages and resumes a stopped one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=runs/data/train_e32
@@ -28,13 +31,23 @@ if [ ! -f $RUN/export/meta.json ]; then
     --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS:-600} --set warmup=20 \
     --set lr=5e-4 --set checkpoint_every=50 --set log_every=10
 fi
+RUN2=${RUN2:-runs/film_cpu_s4}
+if [ ! -f $RUN2/export/meta.json ]; then
+  RESUME=$([ -d $RUN2/checkpoints ] && echo --resume || true)
+  escape train film --preset cpu --data $DATA --workdir $RUN2 $RESUME \
+    --map-set fine_masks=true --set init=$RUN/export --set batch=16 \
+    --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS2:-1200} --set warmup=20 \
+    --set lr=5e-4 --set checkpoint_every=100 --set log_every=20
+fi
 for control in none black; do
-  escape eval perception --data runs/data/dev_unseen --split dev_unseen --perception film \
-    --perception-dir $RUN/export --control $control --json > $RUN/dev_unseen-film-$control.jsonl
+  [ -s $RUN2/dev_unseen-film-$control.jsonl ] || \
+    escape eval perception --data runs/data/dev_unseen --split dev_unseen --perception film \
+      --perception-dir $RUN2/export --control $control --json > $RUN2/dev_unseen-film-$control.jsonl
 done
-escape eval perception --data runs/data/dev_unseen --split dev_unseen \
-  --perception-dir $RUN/export --monitor none --json > $RUN/dev_unseen-escape.jsonl
 if [ "${SHIP:-0}" = 1 ]; then
   rm -rf escape_jax/data/checkpoints/film_cpu
-  cp -r $RUN/export escape_jax/data/checkpoints/film_cpu
+  cp -r $RUN2/export escape_jax/data/checkpoints/film_cpu
+  # the label run summaries and tables give the checkpoint (the folder's name otherwise)
+  python -c "import json, sys; p = sys.argv[1]; m = json.load(open(p)); m['name'] = 'film_cpu s4'
+json.dump(m, open(p, 'w'), indent=1)" escape_jax/data/checkpoints/film_cpu/meta.json
 fi

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The shipped ESCAPE memory since 2026-12-22 (issue 22, MappingConfig.lift). Its 2D side
-# (backbone, pixel head, class vectors, depth head) is the FILM-style baseline's image stage
-# (bash experiments/film.sh, shipped as escape_jax/data/checkpoints/film_cpu). From it:
+# (backbone, pixel head at stride 4, class vectors, depth head) is the FILM-style baseline's
+# image stage (bash experiments/film.sh, shipped as escape_jax/data/checkpoints/film_cpu;
+# MAPSETS must match its switches). From it:
 #  B. the joint objective with the lifted evidence in the map, the grid's origin moved by up
 #     to 12 whole cells and the world turned by quarter turns (so a cell's index says nothing
 #     about its content), the lift readout's gains and biases at READOUT x the learning rate;
@@ -17,8 +18,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=runs/data/train_e32
 INIT=${INIT:-escape_jax/data/checkpoints/film_cpu}
-RUN=${RUN:-runs/lift_b}
-OUT=${OUT:-runs/lift_cal}
+MAPSETS=${MAPSETS:---map-set fine_masks=true}
+RUN=${RUN:-runs/lift2_b}
+OUT=${OUT:-runs/lift2_cal}
 [ -f $DATA/index.jsonl ] || escape alfred collect --split train --every 32 --out $DATA
 for split in dev_unseen valid_seen; do
   every=$([ $split = dev_unseen ] && echo 4 || echo 6)
@@ -29,7 +31,7 @@ if [ ! -f "$RUN/export/meta.json" ]; then
   RESUME=$([ -d "$RUN/checkpoints" ] && echo --resume || true)
   escape train perception --preset cpu --data $DATA --workdir "$RUN" $RESUME \
     --set init="$INIT" --map-set depth_bins=16 --map-set depth_max=8 --map-set lift=true \
-    --map-set ome_ring=0.25 --map-set ome_anchor_prior=3 \
+    --map-set ome_ring=0.25 --map-set ome_anchor_prior=3 $MAPSETS \
     --set batch=2 --set window=8 --set pos_weight=10 --set img_pos_weight=2 --set dice_map=1 \
     --set dice_img=1 --set shift_cells=12 --set rotate=true --set steps=${STEPS:-150} \
     --set warmup=5 --set lr=3e-4 --set readout_lr_scale=${READOUT:-200} \
@@ -37,7 +39,7 @@ if [ ! -f "$RUN/export/meta.json" ]; then
   python -m escape_jax.train.export "$RUN" --out "$RUN/export"
 fi
 [ -f "$OUT/meta.json" ] || python -m escape_jax.train.calibrate "$RUN/export" --data $DATA \
-  --out "$OUT" --trajectories 40 --holdout 20 --name "perception_cpu lift"
+  --out "$OUT" --trajectories 40 --holdout 20 --name "${NAME:-perception_cpu lift s4}"
 for split in dev_unseen valid_seen; do
   for control in none black; do
     [ -s "$OUT/$split-$control.jsonl" ] || \

@@ -84,6 +84,10 @@ class MappingConfig:
                                    # predicted depth puts the pixel at the probe, kept as a
                                    # running maximum in the memory (model/lift.py; needs
                                    # depth_bins and class_embed)
+    lift_mean: bool = False        # the lifted evidence is the mean over the frames that saw
+                                   # the cell (a probe in view and not hidden) instead of the
+                                   # running maximum: a surface smeared along each ray in a
+                                   # different direction from each viewpoint averages out
     lift_width: float = 0.0        # > 0: a lift probe's depth weight is a triangle of this
                                    # half-width (metres) around its pixel's expected depth
                                    # (FILM's point depth) instead of the predicted share of

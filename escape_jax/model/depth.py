@@ -70,19 +70,25 @@ def depth_loss(logits, depth, cfg: MappingConfig) -> jax.Array:
     return -jnp.mean(jnp.sum(target * jax.nn.log_softmax(logits, -1), -1))
 
 
-def anchor_evidence(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:
+def anchor_evidence(depth_logits, uv, anchor_depth, cfg: MappingConfig,
+                    with_inside: bool = False) -> jax.Array:
     """f32[N, D, 2]: for each cell's anchors, the predicted share of the pixel under the anchor
     (bilinear, zero off the image) that lies AT the anchor's depth (the anchor holds what
     the pixel shows) and the share NEARER (the anchor is hidden); the rest is farther (the
     anchor is free space). The three partition each bin (triangles of one bin's width).
 
     depth_logits f32[h, w, bins]; uv f32[N, D, 2] normalised; anchor_depth f32[N, D] metres
-    along the optical axis (behind the camera an anchor is off the image: zero)."""
+    along the optical axis (behind the camera an anchor is off the image: zero).
+    `with_inside` appends a third channel: how much of the pixel is on the image (bilinear
+    weight, 1 inside), so that inside - nearer is the share of the anchor not hidden."""
     at_pixel = sample_at(jax.nn.softmax(depth_logits, -1), uv, cfg.dense_sampling)
     step = cfg.depth_max / cfg.depth_bins
     gap = (anchor_depth[..., None] - bin_centres(cfg)) / step      # > 0: the bin is nearer
     at, nearer = jax.nn.relu(1.0 - jnp.abs(gap)), jnp.clip(gap, 0.0, 1.0)
-    return jnp.stack([jnp.sum(at_pixel * at, -1), jnp.sum(at_pixel * nearer, -1)], -1)
+    out = [jnp.sum(at_pixel * at, -1), jnp.sum(at_pixel * nearer, -1)]
+    if with_inside:
+        out.append(jnp.sum(at_pixel, -1) * (anchor_depth > 0))
+    return jnp.stack(out, -1)
 
 
 def anchor_weights(depth_logits, uv, anchor_depth, cfg: MappingConfig) -> jax.Array:

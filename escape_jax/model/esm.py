@@ -19,7 +19,7 @@ from escape_jax.model.depth import anchor_evidence, point_evidence
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
 from escape_jax.model.heads import DepthHead, MapHead, PixelHead
-from escape_jax.model.lift import LiftReadout, cell_evidence
+from escape_jax.model.lift import LiftReadout, accumulate, cell_evidence
 from escape_jax.model.ome import select_cells
 
 
@@ -117,10 +117,11 @@ class EpisodicSpatialMemory(nn.Module):
         dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo, probe_uv
         and probe_depth from `cell_geometry` (needed with `ome_geometry` / `depth_weighting`
         / `depth_evidence` / `lift`; the evidence and the floor point's in-view flag join
-        the geometry here); prev_evidence f32[N, 87] the lifted evidence so far (`lift`).
+        the geometry here); prev_evidence f32[N, E] the lifted evidence so far (`lift`; E from
+        `lift.evidence_channels`).
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N],
-        depth logits f32[h, w, bins] or None without a depth head, evidence f32[N, 87] or
+        depth logits f32[h, w, bins] or None without a depth head, evidence f32[N, E] or
         None without `lift`).
         """
         cfg = self.cfg
@@ -131,19 +132,23 @@ class EpisodicSpatialMemory(nn.Module):
         if cfg.ome_slots < cfg.num_cells:
             sel = select_cells(hit, dist, cfg.ome_slots)
         anchor_w, evidence = None, None
-        if cfg.depth_weighting or cfg.depth_evidence or (cfg.lift and not cfg.lift_width):
-            shares = anchor_evidence(depth, probe_uv, probe_depth, cfg)       # N, D + 1, 2
+        if cfg.depth_weighting or cfg.depth_evidence or (cfg.lift and (cfg.lift_mean or not cfg.lift_width)):
+            shares = anchor_evidence(depth, probe_uv, probe_depth, cfg,
+                                     with_inside=cfg.lift_mean)       # N, D + 1, 2 (3)
             anchor_w = shares[:, :-1, 0] if cfg.depth_weighting else None
         if cfg.depth_evidence:
             floor_seen = (probe_depth[:, -1] > geometry.EPS) & jnp.all(
                 (probe_uv[:, -1] > 0) & (probe_uv[:, -1] < 1), -1)
-            geo = jnp.concatenate([geo, shares.reshape(shares.shape[0], -1),
+            geo = jnp.concatenate([geo, shares[..., :2].reshape(shares.shape[0], -1),
                                    floor_seen[:, None].astype(geo.dtype)], -1)
         if cfg.lift:
             at = (point_evidence(depth, probe_uv, probe_depth, cfg) if cfg.lift_width
                   else shares[..., 0])
             now = cell_evidence(self.grounder.class_logits(feat2d), at, probe_uv, cfg)
-            evidence = jnp.maximum(prev_evidence, now)
+            seen = None
+            if cfg.lift_mean:          # some probe in view and not hidden behind the surface
+                seen = jnp.max(shares[..., 2] - shares[..., 1], -1)
+            evidence = accumulate(prev_evidence, now, seen, cfg)
         mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
                            geo if cfg.ome_geometry else None, anchor_w)
         logits = self.map_head(mem)

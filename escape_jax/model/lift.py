@@ -12,7 +12,7 @@ evidenced in a cell as strongly as its best probe shows it there:
     e[n, c] = max_a  at[n, a] * sigmoid(class_logit[pixel(n, a), c])
 
 The memory keeps the running maximum E_t = max(E_{t-1}, e_t) (the map label is cumulative in
-the same way) and the map head adds a per-class affine reading of E plus a zero-initialised
+the same way; with `lift_mean`, the mean of e over the frames that saw the cell) and the map head adds a per-class affine reading of E plus a zero-initialised
 class-mixing term (Floor only where nothing else was seen). Black frames give the same class
 probabilities everywhere and no depth contrast, so E then carries no layout: the control
 stays honest. Gradients of the map loss reach the 2D class masks and the depth head through E.
@@ -37,6 +37,23 @@ def cell_evidence(class_logits, at, probe_uv, cfg: MappingConfig) -> jax.Array:
     return jnp.max(at[..., None] * prob, axis=1)
 
 
+def evidence_channels(cfg: MappingConfig) -> int:
+    """Channels of `Memory.evidence`: the 87 classes, and with `lift_mean` the running count of
+    frames that saw the cell (the mean's denominator) last."""
+    return cfg.num_classes + (1 if cfg.lift_mean else 0)
+
+
+def accumulate(prev, now, seen, cfg: MappingConfig):
+    """The memory's evidence after a frame: prev f32[N, evidence_channels]; now f32[N, 87]
+    this frame's `e`; seen f32[N] how much the frame saw of each cell (`lift_mean` only)."""
+    if not cfg.lift_mean:
+        return jnp.maximum(prev, now)
+    k = cfg.num_classes
+    count = prev[:, k] + seen
+    mean = (prev[:, :k] * prev[:, k:] + now) / jnp.maximum(count, 1e-6)[:, None]
+    return jnp.concatenate([jnp.where(count[:, None] > 1e-6, mean, 0.0), count[:, None]], -1)
+
+
 class LiftReadout(nn.Module):
     """Map logits from the accumulated evidence E f32[N, K]: a_c * E_c + b_c plus a class-mixing
     Dense that starts at zero (a_c starts at `LIFT_GAIN`: full evidence alone reaches a clear
@@ -47,6 +64,7 @@ class LiftReadout(nn.Module):
     @nn.compact
     def __call__(self, evidence):
         k = self.cfg.num_classes
+        evidence = evidence[..., :k]
         gain = self.param("gain", nn.initializers.constant(LIFT_GAIN), (k,))
         bias = self.param("bias", nn.initializers.zeros, (k,))
         mix = nn.Dense(k, kernel_init=nn.initializers.zeros, use_bias=False, name="mix")

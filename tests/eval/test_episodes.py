@@ -60,7 +60,8 @@ def test_every_episode_has_a_line_with_every_field(full):
     shipped = read_meta(SHIPPED / "perception_cpu")
     assert checkpoint_name(ev.EvalConfig(perception="escape")) == shipped.get(
         "name", "perception_cpu")
-    assert checkpoint_name(ev.EvalConfig(perception="film")) == "film_cpu"
+    assert checkpoint_name(ev.EvalConfig(perception="film")) == read_meta(
+        SHIPPED / "film_cpu").get("name", "film_cpu")
 
 
 def test_a_crashed_run_resumes_to_the_same_lines(full, monkeypatch):

@@ -13,7 +13,7 @@ from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import cell_geometry
 from escape_jax.model.deform_attn import sample_at
-from escape_jax.model.lift import cell_evidence
+from escape_jax.model.lift import accumulate, cell_evidence, evidence_channels
 
 CFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
 
@@ -78,3 +78,24 @@ def test_lift_without_its_inputs_is_refused():
         MappingConfig.tiny(depth_bins=8, lift=True)
     assert mapping.init_memory(mapping.init_params(0, MappingConfig.tiny()),
                                MappingConfig.tiny()).evidence is None
+
+
+def test_lift_mean_averages_over_the_frames_that_saw_the_cell():
+    """Cell 0 shows class 0 fully, then is seen empty (free space): mean 0.5, where the
+    running maximum keeps 1. Cell 1 is hidden in the second frame (seen 0): it keeps 1."""
+    cfg = dataclasses.replace(CFG, lift_mean=True)
+    assert evidence_channels(cfg) == 88 and evidence_channels(CFG) == 87
+    e = jnp.zeros((2, 88))
+    first = jnp.zeros((2, 87)).at[:, 0].set(1.0)
+    e = accumulate(e, first, jnp.ones(2), cfg)
+    e = accumulate(e, jnp.zeros((2, 87)), jnp.array([1.0, 0.0]), cfg)
+    np.testing.assert_allclose(np.asarray(e[:, 0]), [0.5, 1.0], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(e[:, 87]), [2.0, 1.0], atol=1e-6)
+    never = accumulate(jnp.zeros((1, 88)), jnp.zeros((1, 87)), jnp.zeros(1), cfg)
+    assert float(jnp.abs(never).max()) == 0.0
+    np.testing.assert_allclose(np.asarray(accumulate(jnp.ones((2, 87)), first * 0, None, CFG)), 1.0)
+    params = mapping.init_params(0, cfg)
+    mem, out = mapping.mapping_step(params, mapping.init_memory(params, cfg),
+                                    mapping.observation(_frame(1), 0.0, 0.0, 0.0, 30.0))
+    assert mem.evidence.shape == (16, 16, 88) and float(mem.evidence[..., 87].max()) > 0.5
+    assert out.map_logits.shape == (16, 16, 87)
