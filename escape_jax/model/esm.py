@@ -132,7 +132,8 @@ class EpisodicSpatialMemory(nn.Module):
         if cfg.ome_slots < cfg.num_cells:
             sel = select_cells(hit, dist, cfg.ome_slots)
         anchor_w, evidence = None, None
-        if cfg.depth_weighting or cfg.depth_evidence or (cfg.lift and (cfg.lift_mean or not cfg.lift_width)):
+        lift_shares = cfg.lift and (cfg.lift_mean or not cfg.lift_width)
+        if cfg.depth_weighting or cfg.depth_evidence or lift_shares:
             shares = anchor_evidence(depth, probe_uv, probe_depth, cfg,
                                      with_inside=cfg.lift_mean)       # N, D + 1, 2 (3)
             anchor_w = shares[:, :-1, 0] if cfg.depth_weighting else None

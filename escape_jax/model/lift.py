@@ -12,10 +12,11 @@ evidenced in a cell as strongly as its best probe shows it there:
     e[n, c] = max_a  at[n, a] * sigmoid(class_logit[pixel(n, a), c])
 
 The memory keeps the running maximum E_t = max(E_{t-1}, e_t) (the map label is cumulative in
-the same way; with `lift_mean`, the mean of e over the frames that saw the cell) and the map head adds a per-class affine reading of E plus a zero-initialised
-class-mixing term (Floor only where nothing else was seen). Black frames give the same class
-probabilities everywhere and no depth contrast, so E then carries no layout: the control
-stays honest. Gradients of the map loss reach the 2D class masks and the depth head through E.
+the same way; with `lift_mean`, the mean of e over the frames that saw the cell) and the map
+head adds a per-class affine reading of E plus a zero-initialised class-mixing term (Floor
+only where nothing else was seen). Black frames give the same class probabilities everywhere
+and no depth contrast, so E then carries no layout: the control stays honest. Gradients of
+the map loss reach the 2D class masks and the depth head through E.
 """
 
 from __future__ import annotations

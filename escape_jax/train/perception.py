@@ -260,10 +260,11 @@ def _start_from(folder: str, mcfg: MappingConfig, fresh):
     want = {jax.tree_util.keystr(k) for k, _ in jax.tree_util.tree_flatten_with_path(fresh)[0]}
     dropped = sorted(k for k in have if k not in want)
     if dropped:
-        raise CheckpointError(f"{folder}: its switches ({', '.join(sorted(FREE_KEYS))} as in "
-                              f"its meta.json) have parameters this config lacks, which would "
-                              f"be dropped: {', '.join(dropped[:4])}{' ...' if len(dropped) > 4 else ''}; "
-                              f"set the same switches (--map-set)")
+        more = " ..." if len(dropped) > 4 else ""
+        raise CheckpointError(f"{folder}: its switches (its meta.json's mapping) have "
+                              f"parameters this config lacks, which would be dropped: "
+                              f"{', '.join(dropped[:4])}{more}; set the same switches "
+                              f"(--map-set)")
     return jax.tree_util.tree_map_with_path(
         lambda k, v: have.get(jax.tree_util.keystr(k), v), fresh)
 
