@@ -22,6 +22,7 @@ from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.eval.run_perception import load_perception
+from escape_jax.model.lift import class_evidence
 from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
 
 
@@ -37,7 +38,8 @@ def per_class(params, mcfg, data: str, n: int, frames: int = 32) -> list[dict]:
                              labeller)
         mem, outs = scan(params, mapping.init_memory(params, mcfg, (0.0, 0.0)),
                          jnp.asarray(w["rgb"][0]), jnp.asarray(w["pose"][0]))
-        ev.append(np.asarray(mem.evidence).reshape(-1, cat.NUM_CLASSES))
+        ev.append(np.asarray(class_evidence(mem.evidence, cat.NUM_CLASSES)).reshape(
+            -1, cat.NUM_CLASSES))
         lo.append(np.asarray(outs.map_logits[-1]).reshape(-1, cat.NUM_CLASSES))
         la.append(np.asarray(w["map_label"][0, -1]).reshape(-1, cat.NUM_CLASSES))
     e, logits, y = (np.concatenate(a) for a in (ev, lo, la))

@@ -15,6 +15,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from escape_jax import geometry
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.deform_attn import sample_at
 
@@ -100,8 +101,6 @@ def point_evidence(depth_logits, uv, probe_depth, cfg: MappingConfig) -> jax.Arr
     """f32[N, P]: `lift_width`'s probe weights: 1 - |probe depth - d| / lift_width (at least
     0), d the expected depth of the probe's pixel (bilinear, renormalised at the border),
     zero off the image and behind the camera."""
-    from escape_jax import geometry
-
     expect = jnp.sum(jax.nn.softmax(depth_logits, -1) * bin_centres(cfg), -1, keepdims=True)
     both = sample_at(jnp.concatenate([expect, jnp.ones_like(expect)], -1), uv,
                      cfg.dense_sampling)                          # N, P, 2 (depth, inside)

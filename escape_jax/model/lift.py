@@ -44,6 +44,12 @@ def evidence_channels(cfg: MappingConfig) -> int:
     return cfg.num_classes + (1 if cfg.lift_mean else 0)
 
 
+def class_evidence(evidence, num_classes: int) -> jax.Array:
+    """The class channels of `Memory.evidence`, what the readout reads (without `lift_mean`'s
+    count)."""
+    return evidence[..., :num_classes]
+
+
 def accumulate(prev, now, seen, cfg: MappingConfig):
     """The memory's evidence after a frame: prev f32[N, evidence_channels]; now f32[N, 87]
     this frame's `e`; seen f32[N] how much the frame saw of each cell (`lift_mean` only)."""
@@ -65,7 +71,7 @@ class LiftReadout(nn.Module):
     @nn.compact
     def __call__(self, evidence):
         k = self.cfg.num_classes
-        evidence = evidence[..., :k]
+        evidence = class_evidence(evidence, k)
         gain = self.param("gain", nn.initializers.constant(LIFT_GAIN), (k,))
         bias = self.param("bias", nn.initializers.zeros, (k,))
         mix = nn.Dense(k, kernel_init=nn.initializers.zeros, use_bias=False, name="mix")

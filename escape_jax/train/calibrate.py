@@ -31,6 +31,7 @@ import optax
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
+from escape_jax.model.lift import class_evidence
 from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
 from escape_jax.progress import Progress
 from escape_jax.train.checkpoint import save_params
@@ -41,7 +42,7 @@ AT = (8, 16, 32)        # frames (counted from 1) at which the scanned memory is
 def readout_offset(params, evidence, logits):
     """The map logits without the lift readout's affine part (its class mixing stays in)."""
     r = params["params"]["lift_readout"]
-    return logits - evidence[..., :r["gain"].shape[0]] * r["gain"] - r["bias"]
+    return logits - class_evidence(evidence, r["gain"].shape[0]) * r["gain"] - r["bias"]
 
 
 def _evidence_scan():
@@ -77,7 +78,8 @@ def lift_statistics(params, mcfg, data, trajectories: int, frames: int = max(AT)
             mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
             logits, ev = scan(params, mem, jnp.asarray(w["rgb"][0]), jnp.asarray(w["pose"][0]))
             for t in sorted({min(a, rec.length + 1) - 1 for a in AT}):
-                e = np.asarray(ev[t][..., :mcfg.num_classes]).reshape(-1, mcfg.num_classes)
+                e = np.asarray(class_evidence(ev[t], mcfg.num_classes)).reshape(
+                    -1, mcfg.num_classes)
                 off = np.asarray(readout_offset(params, ev[t], logits[t]))
                 y = np.asarray(w["map_label"][0, t]).reshape(-1, mcfg.num_classes)
                 keep = (e > 0).any(1) | y.any(1)

@@ -237,11 +237,12 @@ def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainSta
     return TrainState(step=jnp.int32(0), params=params, opt_state=tx.init(params))
 
 
+# switches a run may change when it starts from an export: the same params otherwise, or new
+# ones kept at their initialisation (a start that would drop the export's params is refused)
 FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
              "ome_anchor_prior", "ome_geometry", "depth_bins", "depth_max",
              "depth_weighting", "depth_evidence", "lift", "fine_masks", "lift_width",
-             "lift_mean")   # same params otherwise, or new ones kept
-                                                    # at their initialisation
+             "lift_mean")
 
 
 def _start_from(folder: str, mcfg: MappingConfig, fresh):
