@@ -4,7 +4,9 @@
 
 Each summary.json (written by `escape evaluate` and `escape evaluate --expert`) gives one row:
 SR / GC / PLWSR / PLWGC / EF per split and instruction mode, the failure analysis, and a bar
-chart of SR per row (PNG, OpenCV) beside the Markdown. `--keep DIR` copies the summaries used
+chart of SR per row (PNG, OpenCV) beside the Markdown. Rows that differ only in the
+exploration seed (`--seed`, on the same episodes) also make one line of the seeds table
+(the paper's Table 2 form: mean +- standard deviation over the seeds). `--keep DIR` copies the summaries used
 into DIR (committed), so `python experiments/tables.py docs/runs/*.json --out ...` regenerates
 the same file later.
 """
@@ -54,8 +56,10 @@ def load(paths) -> list[dict]:
         if s.get("checkpoint") and s.get("policy") != REVISION:          # on a learned map
             tag += (f" [policy of {s['policy']}]" if "policy" in s
                     else f" [policy before {REVISION}]")
+        seed = int(c.get("seed", 0))
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
-                     "language": c["language"], "base": base, "name": base + tag,
+                     "language": c["language"], "base": base, "label": base + tag,
+                     "name": base + tag + (f" [seed {seed}]" if seed else ""), "seed": seed,
                      "summary": s})
     rank = {n: i for i, n in enumerate(ORDER)}
     rows.sort(key=lambda r: (r["split"], r["instructions"], rank.get(r["base"], 99), r["name"]))
@@ -71,6 +75,33 @@ def metrics_table(rows) -> list[str]:
                    f"{m['n']} | {m['sr']:.3f} | {m['gc']:.3f} | {m['plwsr']:.3f} | "
                    f"{m['plwgc']:.3f} | {m['ef']:.2f} | {m['ef_gc']:.2f} |")
     return out
+
+
+SEEDED = ("sr", "gc", "plwsr", "plwgc")
+
+
+def seeds_table(rows) -> list[str]:
+    """One line per agent run on two or more exploration seeds (same split, instructions,
+    language, checkpoint and episode count): mean +- sample standard deviation."""
+    groups: dict = {}
+    for r in rows:
+        key = (r["split"], r["instructions"], r["label"], r["language"],
+               r["summary"]["metrics"]["all"]["n"])
+        groups.setdefault(key, {})[r["seed"]] = r["summary"]["metrics"]["all"]
+    out = ["| split | instructions | agent | language | episodes | seeds | "
+           + " | ".join(k.upper() for k in SEEDED) + " |",
+           "|---|---|---|---|---|---|" + "---|" * len(SEEDED)]
+    for (split, instr, label, lang, n), by_seed in groups.items():
+        if len(by_seed) < 2:
+            continue
+        cells = []
+        for k in SEEDED:
+            v = np.array([m[k] for m in by_seed.values()])
+            cells.append(f"{v.mean():.3f} ± {v.std(ddof=1):.3f}")
+        seeds = ",".join(str(x) for x in sorted(by_seed))
+        out.append(f"| {split} | {instr} | {label} | {lang} | {n} | {seeds} | "
+                   + " | ".join(cells) + " |")
+    return out if len(out) > 2 else []
 
 
 PERCEPTION = (("map_miou", "map mIoU"), ("image_miou", "image mIoU"), ("floor_iou", "Floor IoU"),
@@ -202,8 +233,11 @@ def main() -> None:
              "(docs/agent.md); `expert` is the full-knowledge planner."
              + (f" {a.note}" if a.note else ""), "",
              "## SR, GC, PLWSR, PLWGC and EF", ""] + metrics_table(rows) + [
-             "", f"![success rates]({chart.name})", "",
-             "## Failure analysis (fraction of episodes)", ""] + failure_table(rows)
+             "", f"![success rates]({chart.name})", ""]
+    seeded = seeds_table(rows)
+    if seeded:
+        lines += ["## Over exploration seeds (Table 2's form: mean ± std)", ""] + seeded + [""]
+    lines += ["## Failure analysis (fraction of episodes)", ""] + failure_table(rows)
     for split, instr in sorted({(r["split"], r["instructions"]) for r in rows}):
         lines += ["", f"## SR per task type: {split}, {instr} (episodes)", ""]
         lines += by_type_table(rows, split, instr)
@@ -216,7 +250,10 @@ def main() -> None:
         lines += perception_table(prows)
     out.write_text("\n".join(lines) + "\n")
     if a.readme:
-        block = metrics_table(rows) + ["", "Failure analysis (fraction of episodes):", ""]
+        block = metrics_table(rows)
+        if seeded:
+            block += ["", "Over exploration seeds (mean ± std):", ""] + seeded
+        block += ["", "Failure analysis (fraction of episodes):", ""]
         block += failure_table(rows)
         if prows:
             block += ["", "Maps and masks (`escape eval perception`):", ""]

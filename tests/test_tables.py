@@ -53,3 +53,21 @@ def test_agent_rows_name_the_checkpoint_and_an_older_policy(tables, tmp_path):
     assert sorted(r["name"] for r in rows) == [
         "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]",
         "film (film_cpu) [policy of 2026-01-01]", "oracle"]
+
+
+def test_runs_on_several_seeds_make_one_mean_and_std_line(tables, tmp_path):
+    def summary(name, seed, sr, checkpoint="lift"):
+        m = {"n": 20, "sr": sr, "gc": 2 * sr, "plwsr": sr / 2, "plwgc": sr}
+        return _write(tmp_path / f"{name}.json", [{
+            "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
+                       "perception": "escape", "aep": True, "seed": seed},
+            "checkpoint": checkpoint, "policy": tables.REVISION, "metrics": {"all": m}}])
+
+    rows = tables.load([summary("a", 0, 0.1), summary("b", 1, 0.2), summary("c", 2, 0.3),
+                        summary("lone", 0, 0.5, checkpoint="other")])
+    assert "escape (lift) [seed 2]" in [r["name"] for r in rows]
+    table = tables.seeds_table(rows)
+    assert len(table) == 3            # header, rule, the one group with several seeds
+    assert table[2] == ("| dev_unseen | steps | escape (lift) | parser | 20 | 0,1,2 | "
+                        "0.200 ± 0.100 | 0.400 ± 0.200 | 0.100 ± 0.050 | 0.200 ± 0.100 |")
+    assert tables.seeds_table(rows[-1:]) == []
