@@ -35,12 +35,8 @@ monitor's vector):
              up); and when the agent has neither moved nor interacted for `stuck_after`
              steps (replanning at every turn), it trusts its plans for the rest of the
              episode: a route and its target are dropped only when a MoveAhead fails or the
-             route would enter a cell bumped into. Sooner, when `replan_after` routes in a
-             row were planned without a MoveAhead between (each heading's map blocking the
-             route planned from the last: the agent turns on the spot), the last one is
-             followed that way to its end or its first bump. The oracle's map only grows
-             and never keeps the agent idle that long, so the idle rule changes nothing on
-             it
+             route would enter a cell bumped into. The oracle's map only grows and never
+             keeps the agent idle that long, so neither changes what it does with that map
 
 It never reads the world: only Views, its own integrated pose and the success flags.
 """
@@ -67,10 +63,9 @@ SEARCHED = np.array([cat.CLASS_ID[t] for t in ("Fridge", "Cabinet", "Drawer", "M
 ALTERNATES = {"Knife": "ButterKnife", "ButterKnife": "Knife"}   # either slices
 PROXIES = {"SinkBasin": "Faucet", "Faucet": "SinkBasin"}
 K = 3   # classes asked of perception per step
-# The date of the last change to what the policy does (a letter for a second change that
-# day); run summaries record it. Runs before 2026-12-22 lack the steady-map rules, runs before
-# 2026-12-22b the committed routes (`replan_after`).
-REVISION = "2026-12-22b"
+# The date of the last change to what the policy does; run summaries record it. Runs before
+# 2026-12-22 lack the steady-map rules, which change nothing on the oracle's map.
+REVISION = "2026-12-22"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +85,6 @@ class PolicyConfig:
     skip_after: int = 2           # failures of an Open/Close/ToggleOff before it is skipped
     min_mask_px: int = 20         # smallest mask component worth acting on (at 300 x 300)
     stuck_after: int = 30         # steps without moving or interacting: trust the plan
-    replan_after: int = 3         # routes planned without a MoveAhead between: keep the last
     horizon_min: int = -30
     horizon_max: int = 60
 
@@ -134,8 +128,6 @@ class Policy:
         self.searched = np.zeros((g, g), bool)
         self.seen = [False] * len(self.subgoals)
         self.idle = 0                # steps since the last successful move or interaction
-        self.replans = 0             # routes planned since the last successful MoveAhead
-        self.committed = False       # the route is checked against bumps only (replan_after)
         self.mode = "scan"
         self._new_subgoal()
         self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
@@ -180,11 +172,9 @@ class Policy:
         self.idle = 0 if (ok and action == MOVE) or kind in ("subgoal", "search") else self.idle + 1
         if self.idle >= self.cfg.stuck_after and not self.trust_plan:
             self.stats["trusted_after"] = self.stats["actions"]
-        if ok and action == MOVE:
-            self.replans = 0
         if action == MOVE and not ok:
             self.nav.bump(self.nav.cell(*self.pose.ahead()))
-            self.route, self.replans = [], 0     # the bump taught the map: plan afresh
+            self.route = []
             self.stats["nav_failures"] += 1
         self.pose = self.pose.after(action, ok)
         self.nav.stand(self._cell())
@@ -448,16 +438,9 @@ class Policy:
 
     def _route_ok(self, kind) -> bool:
         """The route of this kind goes on: every MoveAhead still lands on an open cell (when
-        trusting the plan or committed to this route: on a cell not bumped into)."""
+        trusting the plan: on a cell not bumped into)."""
         return (self.route_kind == kind and bool(self.route)
-                and self.nav.still_open(self._node(), self.route,
-                                        bumps_only=self.trust_plan or self.committed))
-
-    def _planned(self) -> None:
-        """A new route was planned: committed to when `replan_after` came without a move."""
-        self.replans += 1
-        self.committed = 0 < self.cfg.replan_after <= self.replans
-        self.stats["committed_routes"] += self.committed
+                and self.nav.still_open(self._node(), self.route, bumps_only=self.trust_plan))
 
     def _approach(self, view, targets):
         if self._route_ok("approach") and self.target_cell is not None and targets[self.target_cell]:
@@ -476,7 +459,6 @@ class Policy:
             res = self.nav.route(self._node(), goals)
             if res is not None:
                 self.target_cell, self.route, self.route_kind = best, res[0], "approach"
-                self._planned()
                 if not self.route:
                     self._arrive()
                     return None
@@ -559,7 +541,6 @@ class Policy:
                 res = self.nav.route(self._node(), goal)
                 if res is not None and res[0]:
                     self.route, self.route_kind, self.mode = res[0], "explore", "explore"
-                    self._planned()
                     return self._follow()
         return self._issue(navlib.RIGHT)     # nowhere to go: turn and look
 

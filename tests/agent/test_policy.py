@@ -168,7 +168,7 @@ def flickering(p):
 
 
 def test_a_map_that_changes_its_mind_makes_the_agent_trust_its_plan():
-    p = policy(replan_after=0)        # the idle rule alone
+    p = policy()
     moved = 0
     for _ in range(120):
         p.observe(True)
@@ -182,25 +182,3 @@ def test_a_steady_map_never_makes_the_agent_trust_its_plan():
     p = policy()
     steps(p, 120, floor=room())
     assert not p.trust_plan and "trusted_after" not in p.stats
-    assert p.stats["committed_routes"] == 0
-
-
-
-def test_routes_replanned_on_the_spot_are_committed_to():
-    """The learned maps' commonest trap: the route planned facing one way is blocked by what
-    the map shows facing the other, so the agent turns on the spot; after `replan_after`
-    routes without a move it follows the last one, checked against bumps only."""
-    p = policy(stuck_after=1000)
-    moved = [a for a, _ in steps_flickering(p, 40)].count("MoveAhead_25")
-    assert p.stats["committed_routes"] >= 1 and not p.trust_plan
-    assert moved >= 5 and p.nav.visited.sum() > 4
-    q = policy(stuck_after=1000, replan_after=0)      # the rule off: turns on the spot
-    assert "MoveAhead_25" not in [a for a, _ in steps_flickering(q, 40)]
-
-
-def steps_flickering(p, n):
-    out = []
-    for _ in range(n):
-        p.observe(True)
-        out.append(p.decide(flickering(p)))
-    return out
