@@ -5,7 +5,10 @@
 # Every row runs on the whole split unless SUBSET=N (the oracle rows but the full valid_seen
 # one take N evenly spaced episodes; `oracle_sub` then scores the full run on those N) or
 # ESCAPE_EPISODES=N (the escape, gt-masks and film rows take N). The film rows read the shipped
-# film_cpu checkpoint (experiments/film.sh trains it). SHARDS=N runs each row as N
+# film_cpu checkpoint (experiments/film.sh trains it). SEED=S sets the exploration seed of
+# every agent row (`--seed S`, folders tagged -sS): Table 2's seeds. PDIR=DIR VARIANT=NAME
+# read another perception checkpoint (`--perception-dir DIR`, folders tagged -NAME): the
+# ablations' variants, for the escape and gt-masks rows. SHARDS=N runs each row as N
 # processes side by side (`--shard i/N`, one XLA thread each) and merges them. Every row runs
 # at --batch 1: on the quiet 2-core machine, 64 oracle valid_seen episodes took 147 s at B=1,
 # 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16 shards; 32 escape episodes
@@ -15,9 +18,11 @@ cd "$(dirname "$0")/.."
 root=runs/evaluate
 mkdir -p "$root"
 shards=${SHARDS:-1}
+seed=${SEED:-0}
 run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resume)
     local name=$1; shift
     set -- "$@" --batch 1 --resume
+    if [ "$seed" != 0 ]; then set -- "$@" --seed "$seed"; name=$name-s$seed; fi
     local out=$root/$name
     echo "== $name: escape evaluate $* --out $out ($(date -u +%FT%TZ))"
     if [ "$shards" = 1 ]; then
@@ -41,7 +46,9 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
 }
 n=${SUBSET:-0}; sub=(); tag=""; [ "$n" != 0 ] && { sub=(--episodes "$n"); tag="-n$n"; }
 m=${ESCAPE_EPISODES:-0}; few=(); etag=""; [ "$m" != 0 ] && { few=(--episodes "$m"); etag="-n$m"; }
-steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev"}
+pdir=(); vtag=""
+if [ -n "${PDIR:-}" ]; then pdir=(--perception-dir "$PDIR"); vtag="-${VARIANT:?VARIANT must name the PDIR rows}"; fi
+steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev escape_noaep escape_noaep_dev"}
 for s in $steps; do
     case $s in
     expert)     escape evaluate --split valid_seen --expert --json > "$root/expert-valid_seen.metrics.jsonl" ;;
@@ -53,10 +60,10 @@ for s in $steps; do
     dev)        run oracle-dev_unseen$tag --split dev_unseen --perception oracle "${sub[@]}" ;;
     goal)       run oracle-goal-valid_seen$tag --split valid_seen --perception oracle --instructions goal "${sub[@]}" ;;
     goal_dev)   run oracle-goal-dev_unseen$tag --split dev_unseen --perception oracle --instructions goal "${sub[@]}" ;;
-    gt)         run gt-masks-valid_seen$etag --split valid_seen --perception gt-masks "${few[@]}" ;;
-    escape)     run escape-valid_seen$etag --split valid_seen --perception escape "${few[@]}" ;;
-    gt_dev)     run gt-masks-dev_unseen$etag --split dev_unseen --perception gt-masks "${few[@]}" ;;
-    escape_dev) run escape-dev_unseen$etag --split dev_unseen --perception escape "${few[@]}" ;;
+    gt)         run gt-masks-valid_seen$vtag$etag --split valid_seen --perception gt-masks "${pdir[@]}" "${few[@]}" ;;
+    escape)     run escape-valid_seen$vtag$etag --split valid_seen --perception escape "${pdir[@]}" "${few[@]}" ;;
+    gt_dev)     run gt-masks-dev_unseen$vtag$etag --split dev_unseen --perception gt-masks "${pdir[@]}" "${few[@]}" ;;
+    escape_dev) run escape-dev_unseen$vtag$etag --split dev_unseen --perception escape "${pdir[@]}" "${few[@]}" ;;
     film)       run film-valid_seen$etag --split valid_seen --perception film "${few[@]}" ;;
     film_dev)   run film-dev_unseen$etag --split dev_unseen --perception film "${few[@]}" ;;
     noaep_dev)  run oracle-noaep-dev_unseen$tag --split dev_unseen --perception oracle --no-aep "${sub[@]}" ;;
@@ -68,6 +75,10 @@ for s in $steps; do
     gt_goal_dev) run gt-masks-goal-dev_unseen$etag --split dev_unseen --perception gt-masks --instructions goal "${few[@]}" ;;
     escape_goal) run escape-goal-valid_seen$etag --split valid_seen --perception escape --instructions goal "${few[@]}" ;;
     escape_goal_dev) run escape-goal-dev_unseen$etag --split dev_unseen --perception escape --instructions goal "${few[@]}" ;;
+    escape_noaep) run escape-noaep-valid_seen$vtag$etag --split valid_seen --perception escape --no-aep \
+                    "${pdir[@]}" "${few[@]}" ;;
+    escape_noaep_dev) run escape-noaep-dev_unseen$vtag$etag --split dev_unseen --perception escape \
+                    --no-aep "${pdir[@]}" "${few[@]}" ;;
     *) echo "unknown step $s" ;;
     esac
 done
