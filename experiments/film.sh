@@ -7,9 +7,12 @@
 #     (commit 7524339, taken from git unless INIT is set) -> runs/film_cpu/export (shipped as
 #     film_cpu until 2026-12-22, second session of the day);
 #  2. 1200 steps more from that export with the 2D features at stride 4 (`fine_masks`,
-#     issue 22 item 4) -> runs/film_cpu_s4/export (shipped since).
+#     issue 22 item 4) -> runs/film_cpu_s4/export (shipped as film_cpu s4 until 2026-12-22,
+#     fifth session);
+#  3. 2400 steps more from that export on four times the trajectories (every 8th training
+#     trajectory, runs/data/train_e8) -> runs/film_cpu_e8/export.
 # Then its map, masks and depth are scored on dev_unseen with real and black frames. SHIP=1
-# copies the stage-2 export to the package's film_cpu (what `--perception film` reads by
+# copies the stage-3 export to the package's film_cpu (what `--perception film` reads by
 # default; experiments/perception_lift.sh starts ESCAPE's memory from it). Re-running skips
 # finished stages and resumes a stopped one.
 set -euo pipefail
@@ -39,15 +42,27 @@ if [ ! -f $RUN2/export/meta.json ]; then
     --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS2:-1200} --set warmup=20 \
     --set lr=5e-4 --set checkpoint_every=100 --set log_every=20
 fi
-for control in none black; do
-  [ -s $RUN2/dev_unseen-film-$control.jsonl ] || \
-    escape eval perception --data runs/data/dev_unseen --split dev_unseen --perception film \
-      --perception-dir $RUN2/export --control $control --json > $RUN2/dev_unseen-film-$control.jsonl
+DATA3=runs/data/train_e8
+RUN3=${RUN3:-runs/film_cpu_e8}
+[ -f $DATA3/index.jsonl ] || escape alfred collect --split train --every 8 --out $DATA3
+if [ ! -f $RUN3/export/meta.json ]; then
+  RESUME=$([ -d $RUN3/checkpoints ] && echo --resume || true)
+  escape train film --preset cpu --data $DATA3 --workdir $RUN3 $RESUME \
+    --map-set fine_masks=true --set init=$RUN2/export --set batch=16 \
+    --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS3:-2400} --set warmup=20 \
+    --set lr=5e-4 --set checkpoint_every=100 --set log_every=20
+fi
+for run in $RUN2 $RUN3; do
+  for control in none black; do
+    [ -s $run/dev_unseen-film-$control.jsonl ] || \
+      escape eval perception --data runs/data/dev_unseen --split dev_unseen --perception film \
+        --perception-dir $run/export --control $control --json > $run/dev_unseen-film-$control.jsonl
+  done
 done
 if [ "${SHIP:-0}" = 1 ]; then
   rm -rf escape_jax/data/checkpoints/film_cpu
-  cp -r $RUN2/export escape_jax/data/checkpoints/film_cpu
+  cp -r $RUN3/export escape_jax/data/checkpoints/film_cpu
   # the label run summaries and tables give the checkpoint (the folder's name otherwise)
-  python -c "import json, sys; p = sys.argv[1]; m = json.load(open(p)); m['name'] = 'film_cpu s4'
+  python -c "import json, sys; p = sys.argv[1]; m = json.load(open(p)); m['name'] = 'film_cpu e8'
 json.dump(m, open(p, 'w'), indent=1)" escape_jax/data/checkpoints/film_cpu/meta.json
 fi
