@@ -47,7 +47,9 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
 n=${SUBSET:-0}; sub=(); tag=""; [ "$n" != 0 ] && { sub=(--episodes "$n"); tag="-n$n"; }
 m=${ESCAPE_EPISODES:-0}; few=(); etag=""; [ "$m" != 0 ] && { few=(--episodes "$m"); etag="-n$m"; }
 pdir=(); vtag=""
-if [ -n "${PDIR:-}" ]; then pdir=(--perception-dir "$PDIR"); vtag="-${VARIANT:?VARIANT must name the PDIR rows}"; fi
+if [ -n "${PDIR:-}" ]; then
+    pdir=(--perception-dir "$PDIR"); vtag="-${VARIANT:?VARIANT must name the PDIR rows}"
+fi
 steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev escape_noaep escape_noaep_dev"}
 for s in $steps; do
     case $s in

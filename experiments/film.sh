@@ -10,7 +10,7 @@
 #     issue 22 item 4) -> runs/film_cpu_s4/export (shipped as film_cpu s4 until 2026-12-22,
 #     fifth session);
 #  3. 2400 steps more from that export on four times the trajectories (every 8th training
-#     trajectory, runs/data/train_e8) -> runs/film_cpu_e8/export.
+#     trajectory, runs/data/train_e8) -> runs/film_cpu_e8/export (shipped since).
 # Then its map, masks and depth are scored on dev_unseen with real and black frames. SHIP=1
 # copies the stage-3 export to the package's film_cpu (what `--perception film` reads by
 # default; experiments/perception_lift.sh starts ESCAPE's memory from it). Re-running skips

@@ -6,9 +6,9 @@ Each summary.json (written by `escape evaluate` and `escape evaluate --expert`) 
 SR / GC / PLWSR / PLWGC / EF per split and instruction mode, the failure analysis, and a bar
 chart of SR per row (PNG, OpenCV) beside the Markdown. Rows that differ only in the
 exploration seed (`--seed`, on the same episodes) also make one line of the seeds table
-(the paper's Table 2 form: mean +- standard deviation over the seeds). `--keep DIR` copies the summaries used
-into DIR (committed), so `python experiments/tables.py docs/runs/*.json --out ...` regenerates
-the same file later.
+(the paper's Table 2 form: mean +- standard deviation over the seeds). `--keep DIR` copies
+the summaries used into DIR (committed), so `python experiments/tables.py docs/runs/*.json
+--out ...` regenerates the same file later.
 """
 
 from __future__ import annotations
