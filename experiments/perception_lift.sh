@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The shipped ESCAPE memory since 2026-12-22 (issue 22, MappingConfig.lift). Its 2D side
 # (backbone, pixel head at stride 4, class vectors, depth head) is the FILM-style baseline's
-# image stages (bash experiments/film.sh, all three since the fifth session of 2026-12-22,
-# shipped as escape_jax/data/checkpoints/film_cpu; MAPSETS must match its switches). From it:
+# image stages (bash experiments/film.sh: stages 1-2, runs/film_cpu_s4; MAPSETS must match
+# its switches). From it:
 #  B. the joint objective with the lifted evidence in the map, the grid's origin moved by up
 #     to 12 whole cells and the world turned by quarter turns (so a cell's index says nothing
 #     about its content), the lift readout's gains and biases at READOUT x the learning rate;
@@ -17,12 +17,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=runs/data/train_e32
-INIT=${INIT:-escape_jax/data/checkpoints/film_cpu}
+# The shipped perception_cpu (lift s4) is these defaults; lift e8 (INIT=runs/film_cpu_e8/export
+# RUN=runs/lift3_b OUT=runs/lift3_cal NAME="perception_cpu lift e8") scored better maps and
+# masks and a worse agent (docs/training.md, "Four times the trajectories"): not shipped.
+INIT=${INIT:-runs/film_cpu_s4/export}
 MAPSETS=${MAPSETS:---map-set fine_masks=true}
-# the previous shipped one (film.sh's stage 2 under it): INIT=runs/film_cpu_s4/export
-# RUN=runs/lift2_b OUT=runs/lift2_cal NAME="perception_cpu lift s4"
-RUN=${RUN:-runs/lift3_b}
-OUT=${OUT:-runs/lift3_cal}
+RUN=${RUN:-runs/lift2_b}
+OUT=${OUT:-runs/lift2_cal}
 [ -f $DATA/index.jsonl ] || escape alfred collect --split train --every 32 --out $DATA
 for split in dev_unseen valid_seen; do
   every=$([ $split = dev_unseen ] && echo 4 || echo 6)
@@ -41,7 +42,7 @@ if [ ! -f "$RUN/export/meta.json" ]; then
   python -m escape_jax.train.export "$RUN" --out "$RUN/export"
 fi
 [ -f "$OUT/meta.json" ] || python -m escape_jax.train.calibrate "$RUN/export" --data $DATA \
-  --out "$OUT" --trajectories 40 --holdout 20 --name "${NAME:-perception_cpu lift e8}"
+  --out "$OUT" --trajectories 40 --holdout 20 --name "${NAME:-perception_cpu lift s4}"
 for split in dev_unseen valid_seen; do
   for control in none black; do
     [ -s "$OUT/$split-$control.jsonl" ] || \
