@@ -27,31 +27,23 @@ if [ ! -f $INIT/meta.json ]; then
   mkdir -p $INIT
   git archive 7524339 escape_jax/data/checkpoints/perception_cpu | tar -x --strip-components=4 -C $INIT
 fi
-if [ ! -f $RUN/export/meta.json ]; then
-  RESUME=$([ -d $RUN/checkpoints ] && echo --resume || true)
-  escape train film --preset cpu --data $DATA --workdir $RUN $RESUME \
-    --set init=$INIT --set batch=16 \
-    --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS:-600} --set warmup=20 \
-    --set lr=5e-4 --set checkpoint_every=50 --set log_every=10
-fi
+stage() {   # workdir, data, then the stage's own escape train film arguments (once; resumes)
+  local run=$1 data=$2; shift 2
+  [ -f $run/export/meta.json ] && return
+  local resume=$([ -d $run/checkpoints ] && echo --resume || true)
+  escape train film --preset cpu --data $data --workdir $run $resume --set batch=16 \
+    --set img_pos_weight=2 --set dice_img=1 --set warmup=20 --set lr=5e-4 "$@"
+}
+stage $RUN $DATA --set init=$INIT --set steps=${STEPS:-600} \
+  --set checkpoint_every=50 --set log_every=10
 RUN2=${RUN2:-runs/film_cpu_s4}
-if [ ! -f $RUN2/export/meta.json ]; then
-  RESUME=$([ -d $RUN2/checkpoints ] && echo --resume || true)
-  escape train film --preset cpu --data $DATA --workdir $RUN2 $RESUME \
-    --map-set fine_masks=true --set init=$RUN/export --set batch=16 \
-    --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS2:-1200} --set warmup=20 \
-    --set lr=5e-4 --set checkpoint_every=100 --set log_every=20
-fi
+stage $RUN2 $DATA --map-set fine_masks=true --set init=$RUN/export --set steps=${STEPS2:-1200} \
+  --set checkpoint_every=100 --set log_every=20
 DATA3=runs/data/train_e8
 RUN3=${RUN3:-runs/film_cpu_e8}
 [ -f $DATA3/index.jsonl ] || escape alfred collect --split train --every 8 --out $DATA3
-if [ ! -f $RUN3/export/meta.json ]; then
-  RESUME=$([ -d $RUN3/checkpoints ] && echo --resume || true)
-  escape train film --preset cpu --data $DATA3 --workdir $RUN3 $RESUME \
-    --map-set fine_masks=true --set init=$RUN2/export --set batch=16 \
-    --set img_pos_weight=2 --set dice_img=1 --set steps=${STEPS3:-2400} --set warmup=20 \
-    --set lr=5e-4 --set checkpoint_every=100 --set log_every=20
-fi
+stage $RUN3 $DATA3 --map-set fine_masks=true --set init=$RUN2/export --set steps=${STEPS3:-2400} \
+  --set checkpoint_every=100 --set log_every=20
 for run in $RUN2 $RUN3; do
   for control in none black; do
     [ -s $run/dev_unseen-film-$control.jsonl ] || \
