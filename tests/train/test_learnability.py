@@ -4,9 +4,10 @@ grid origin moved by random whole cells at every step, so that neither a cell's 
 pose can say where the floor is. A short `train()` run must reach a Floor IoU at least 0.2
 higher with the real frames than with black ones, which can only learn the average layout.
 
-Measured 2026-12-20: 0.720 real against 0.463 black as the suite runs it (XLA optimisations
-off); with them on 0.718 / 0.449 (seed 1: 0.713 / 0.462), and at lr 3e-3 60 / 150 / 300 /
-500 steps gave 0.519 / 0.596 / 0.683 / 0.720 real against about 0.46 black. With four
+Measured 2026-12-23 (alone, 112 s): 0.694 real against 0.453 black at 140 steps of lr 2e-2;
+100 steps gave 0.650 / 0.448 (too close to the bar), 100 steps of lr 1e-2 0.606 / 0.456. On
+2026-12-20, 200 steps of lr 1e-2 gave 0.718 / 0.449 (140 s; seed 1: 0.713 / 0.462), and at
+lr 3e-3 60 / 150 / 300 / 500 steps 0.519 / 0.596 / 0.683 / 0.720 against about 0.46 black. With four
 copies of ONE window, black frames fit about as well as real ones (0.476 / 0.459 at 60
 steps): the pose alone then says where the floor is. docs/training.md, "Does the memory read
 the frames?"."""
@@ -28,8 +29,8 @@ from tests.sim.helpers import CFG as SIM, kitchen_state
 FRAMES, SHIFT = 6, 2
 STARTS = [(0.25, 0.25), (2.0, 0.5), (0.5, 1.75), (1.5, 1.25)]   # metres; all start at yaw 0
 MCFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
-TCFG = PerceptionTrainConfig.tiny(window=FRAMES, batch=2, steps=200, lr=1e-2, warmup=5,
-                                  checkpoint_every=200, log_every=200, shift_cells=SHIFT)
+TCFG = PerceptionTrainConfig.tiny(window=FRAMES, batch=2, steps=140, lr=2e-2, warmup=5,
+                                  checkpoint_every=140, log_every=140, shift_cells=SHIFT)
 
 
 @pytest.fixture(scope="module")
