@@ -103,6 +103,8 @@ def cmd_expert(a) -> int:
 
 # -- the agent ----------------------------------------------------------------------------
 def cmd_evaluate(a) -> int:
+    from escape_jax.agent.policy import PolicyConfig
+    from escape_jax.config import parse_overrides
     from escape_jax.eval import evaluate as ev
     from escape_jax.eval.episodes import parse_shard
 
@@ -116,7 +118,8 @@ def cmd_evaluate(a) -> int:
                         perception=a.perception, instructions=a.instructions,
                         language=a.language, aep=not a.no_aep, seed=a.seed,
                         perception_dir=a.perception_dir, monitor_dir=a.monitor_dir,
-                        parser_dir=a.parser_dir)
+                        parser_dir=a.parser_dir,
+                        policy=parse_overrides(PolicyConfig, a.policy_set) or None)
     if a.expert:
         return ev.expert(cfg, a.json)
     return ev.main(cfg, a.out, a.batch, parse_shard(a.shard), a.resume, a.video, a.json,
@@ -317,6 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--parser-dir", default=None, help="parser folder (default: shipped)")
     ev.add_argument("--expert", action="store_true",
                     help="instead of the agent: the full-knowledge expert on the same episodes")
+    ev.add_argument("--policy-set", action="append", metavar="KEY=VALUE",
+                    help="override a field of the agent's PolicyConfig (repeatable)")
     ev.add_argument("--json", action="store_true", help="print JSON lines")
     ev.set_defaults(fn=cmd_evaluate)
 

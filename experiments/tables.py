@@ -53,7 +53,7 @@ def load(paths) -> list[dict]:
         c = s["config"]
         base = row_name(c)
         tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
-        if s.get("checkpoint") and s.get("policy") != REVISION:          # on a learned map
+        if c["perception"] != "expert" and s.get("policy") != REVISION:  # an older policy
             tag += (f" [policy of {s['policy']}]" if "policy" in s
                     else f" [policy before {REVISION}]")
         seed = int(c.get("seed", 0))
@@ -143,16 +143,20 @@ def perception_table(rows) -> list[str]:
 
 
 def failure_table(rows) -> list[str]:
-    out = ["| split | instructions | agent | SR | " + " | ".join(FAILURES) + " |",
-           "|---|---|---|---|" + "---|" * len(FAILURES)]
+    """The paper's categories, and the part of "object not found" whose target the true
+    image showed (seen, not found in the map; '-' for runs older than that record)."""
+    out = ["| split | instructions | agent | SR | " + " | ".join(FAILURES)
+           + " | not found, was in view |", "|---|---|---|---|" + "---|" * (len(FAILURES) + 1)]
     for r in rows:
         if r["name"] == "expert":
             continue
         s = r["summary"]
         f = s["failures"]
+        seen = s.get("not_found_in_view")
         out.append(f"| {r['split']} | {r['instructions']} | {r['name']} | "
                    f"{s['metrics']['all']['sr']:.3f} | "
-                   + " | ".join(f"{f.get(k, 0.0):.3f}" for k in FAILURES) + " |")
+                   + " | ".join(f"{f.get(k, 0.0):.3f}" for k in FAILURES)
+                   + f" | {'-' if seen is None else f'{seen:.3f}'} |")
     return out
 
 

@@ -46,13 +46,16 @@ def test_agent_rows_name_the_checkpoint_and_an_older_policy(tables, tmp_path):
                        "perception": perception, "aep": True}, **extra}])
 
     rows = tables.load([
-        summary("oracle", "oracle"),                                   # no checkpoint, no tag
+        summary("oracle", "oracle", policy=tables.REVISION),           # no checkpoint, no tag
+        summary("old_oracle", "oracle"),                               # the oracle too
+        summary("expert", "expert"),                                   # no policy at all
         summary("now", "escape", checkpoint="lift", policy=tables.REVISION),
         summary("old", "escape", checkpoint="stage 9"),                # before the revision
         summary("dated", "film", checkpoint="film_cpu", policy="2026-01-01")])
     assert sorted(r["name"] for r in rows) == [
-        "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]",
-        "film (film_cpu) [policy of 2026-01-01]", "oracle"]
+        "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]", "expert",
+        "film (film_cpu) [policy of 2026-01-01]", "oracle",
+        f"oracle [policy before {tables.REVISION}]"]
 
 
 def test_runs_on_several_seeds_make_one_mean_and_std_line(tables, tmp_path):
@@ -71,3 +74,14 @@ def test_runs_on_several_seeds_make_one_mean_and_std_line(tables, tmp_path):
     assert table[2] == ("| dev_unseen | steps | escape (lift) | parser | 20 | 0,1,2 | "
                         "0.200 ± 0.100 | 0.400 ± 0.200 | 0.100 ± 0.050 | 0.200 ± 0.100 |")
     assert tables.seeds_table(rows[-1:]) == []
+
+
+def test_the_failure_table_gives_the_seen_part_of_not_found_where_recorded(tables):
+    def row(seen):
+        s = {"metrics": {"all": {"sr": 0.25}}, "failures": {"object not found": 0.5}}
+        return {"name": "escape", "split": "dev_unseen", "instructions": "steps",
+                "summary": {**s, **({} if seen is None else {"not_found_in_view": seen})}}
+
+    table = tables.failure_table([row(0.375), row(None)])
+    assert table[2].endswith("| 0.250 | 0.000 | 0.500 | 0.000 | 0.000 | 0.000 | 0.375 |")
+    assert table[3].endswith("| 0.000 | 0.000 | - |") and table[0].count("|") == table[2].count("|")

@@ -81,16 +81,20 @@ class NavMap:
                 return navlib.path_to(nav, dist, goal), goal
         return None
 
-    def still_open(self, start: tuple[int, int, int], actions, bumps_only: bool = False) -> bool:
+    def still_open(self, start: tuple[int, int, int], actions, bumps_only: bool = False,
+                   ahead: int | None = None) -> bool:
         """Whether every MoveAhead of a planned route still lands on a cell that is not
-        blocked nor mapped as anything but free floor (`bumps_only`: not blocked)."""
-        cells = ~self.blocked if bumps_only else self.open
+        blocked nor mapped as anything but free floor (`bumps_only`: not blocked; `ahead`:
+        the map is read for the first `ahead` MoveAheads only, bumps for all)."""
         x, z, k = start
+        moves = 0
         for a in actions:
             if a == navlib.MOVE:
                 dx, dz = navlib.HEADING[k]
                 x, z = x + dx, z + dz
-                if not (self.inside((x, z)) and cells[x, z]):
+                near = not bumps_only and (ahead is None or moves < ahead)
+                moves += 1
+                if not (self.inside((x, z)) and (self.open if near else ~self.blocked)[x, z]):
                     return False
             elif a == navlib.LEFT:
                 k = (k + 3) % 4

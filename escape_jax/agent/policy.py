@@ -35,8 +35,11 @@ monitor's vector):
              up); and when the agent has neither moved nor interacted for `stuck_after`
              steps (replanning at every turn), it trusts its plans for the rest of the
              episode: a route and its target are dropped only when a MoveAhead fails or the
-             route would enter a cell bumped into. The oracle's map only grows and never
-             keeps the agent idle that long, so neither changes what it does with that map
+             route would enter a cell bumped into. A route dropped before it moved is no
+             exploration destination; once two were (a sway), routes are read on the map for
+             their first `check_ahead` moves only, farther cells as the agent comes close
+  target     a cell is the target's when its map probability is over `target_threshold`
+             (0.3: a calibrated map rarely puts a small object over 0.5)
 
 It never reads the world: only Views, its own integrated pose and the success flags.
 """
@@ -64,8 +67,10 @@ ALTERNATES = {"Knife": "ButterKnife", "ButterKnife": "Knife"}   # either slices
 PROXIES = {"SinkBasin": "Faucet", "Faucet": "SinkBasin"}
 K = 3   # classes asked of perception per step
 # The date of the last change to what the policy does; run summaries record it. Runs before
-# 2026-12-22 lack the steady-map rules, which change nothing on the oracle's map.
-REVISION = "2026-12-22"
+# 2026-12-22 lack the steady-map rules, which change nothing on the oracle's map; before
+# 2026-12-23, the near-only route checks, the destinations counted only when a route moved
+# and the target threshold of 0.3 (these change 7 of 64 oracle valid_seen episodes).
+REVISION = "2026-12-23"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,10 +90,15 @@ class PolicyConfig:
     skip_after: int = 2           # failures of an Open/Close/ToggleOff before it is skipped
     min_mask_px: int = 20         # smallest mask component worth acting on (at 300 x 300)
     stuck_after: int = 30         # steps without moving or interacting: trust the plan
+    sway_after: int = 2           # routes dropped before a MoveAhead: read the map near only
+    check_ahead: int = 3          # ... for the route's first MoveAheads (the cells seen best)
+    target_threshold: float = 0.3  # a target cell: its map probability above this
     horizon_min: int = -30
     horizon_max: int = 60
 
     def __post_init__(self):
+        if not 0.0 < self.target_threshold < 1.0:
+            raise ValueError(f"target_threshold must lie in (0, 1), got {self.target_threshold}")
         if self.grid < 8 or self.cell <= 0 or self.reach <= 0:
             raise ValueError(f"grid >= 8, cell > 0 and reach > 0 needed; got {self.grid}, "
                              f"{self.cell}, {self.reach}")
@@ -128,6 +138,8 @@ class Policy:
         self.searched = np.zeros((g, g), bool)
         self.seen = [False] * len(self.subgoals)
         self.idle = 0                # steps since the last successful move or interaction
+        self.moved = True            # a MoveAhead succeeded since the last route was planned
+        self.dropped = 0             # routes dropped by the map before a MoveAhead of theirs
         self.mode = "scan"
         self._new_subgoal()
         self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
@@ -149,10 +161,10 @@ class Policy:
         """The K classes the next View must hold: the target and its alternate (or, while
         searching, the receptacle and the target) and the context class (`_context`)."""
         if self.search is not None:
-            self.asked = (self.search["cls"], self._targets()[0], -1)
+            self.asked = (self.search["cls"], self.targets()[0], -1)
         else:
             ctx = self._context()[0]
-            self.asked = self._targets() + (ctx if ctx >= 0 else self._proxy(),)
+            self.asked = self.targets() + (ctx if ctx >= 0 else self._proxy(),)
         return self.asked
 
     def _proxy(self) -> int:
@@ -172,6 +184,7 @@ class Policy:
         self.idle = 0 if (ok and action == MOVE) or kind in ("subgoal", "search") else self.idle + 1
         if self.idle >= self.cfg.stuck_after and not self.trust_plan:
             self.stats["trusted_after"] = self.stats["actions"]
+        self.moved |= ok and action == MOVE
         if action == MOVE and not ok:
             self.nav.bump(self.nav.cell(*self.pose.ahead()))
             self.route = []
@@ -266,10 +279,12 @@ class Policy:
     def _target_cells(self, view):
         if self.search is not None:
             return disk(self.cfg.grid, self.search["cell"], 0)
-        slots = self._slots(self._targets())
+        slots = self._slots(self.targets())
         if not slots:
             return np.zeros((self.cfg.grid, self.cfg.grid), bool)
-        self.target_seen |= np.max(view.class_map[slots], 0) > THRESHOLD
+        probs = np.max(view.class_map[slots], 0)
+        self.best_prob = max(self.best_prob, float(probs.max()))
+        self.target_seen |= probs > self.cfg.target_threshold
         cells = self.target_seen.copy()
         ctx, how = self._context()
         if how == "avoid":
@@ -278,7 +293,7 @@ class Policy:
             cells |= disk(self.cfg.grid, self.put_at, 1)     # it is where it was put
         proxy = self._slots((self._proxy(),)) if ctx < 0 and self._proxy() >= 0 else []
         if proxy and not (cells & ~self.suppress).any():
-            cells = view.class_map[proxy[0]] > THRESHOLD
+            cells = view.class_map[proxy[0]] > self.cfg.target_threshold
         return cells & ~self.suppress
 
     def _back_out(self) -> bool:
@@ -290,7 +305,7 @@ class Policy:
     def _target_probs(self, view, cells):
         """How much each target cell is wanted: its probability, plus one where the context
         class to prefer is mapped too (the slice inside the fridge, not those on the table)."""
-        slots = self._slots(self._targets())
+        slots = self._slots(self.targets())
         if self.search is not None or not slots:
             return cells.astype(np.float32)
         probs = np.max(view.class_map[slots], 0)
@@ -303,7 +318,8 @@ class Policy:
         return probs
 
     # -- subgoals -------------------------------------------------------------------------------
-    def _targets(self) -> tuple[int, int]:
+    def targets(self) -> tuple[int, int]:
+        """The current subgoal's target class and its alternate (-1: none)."""
         g = self.subgoal()
         if g is None:
             return (-1, -1)
@@ -347,12 +363,13 @@ class Policy:
         if self.search is not None:
             action = "CloseObject" if self.search["stage"] == "close" else "OpenObject"
             return action, (self.search["cls"],), "search"
-        return self.subgoals[self.k][0], self._targets(), "subgoal"
+        return self.subgoals[self.k][0], self.targets(), "subgoal"
 
     def _new_subgoal(self) -> None:
         g = self.cfg.grid
         self.suppress = np.zeros((g, g), bool)
         self.target_seen = np.zeros((g, g), bool)   # the target's cells in any View so far
+        self.best_prob = 0.0                         # the target's highest map probability
         self.bad_stands = np.zeros((g, g), bool)
         self.stand_fails = collections.Counter()
         self.attempts = 0
@@ -365,11 +382,11 @@ class Policy:
             self.put_at = self._focus()
             if self.task_type == "pick_two_obj_and_place" and self.put_cells is None:
                 self.put_cells = disk(self.cfg.grid, self.put_at, 2)
-        before = self._targets()
+        before = self.targets()
         self.k += 1
         self._new_subgoal()
         self.route, self.queue = [], collections.deque()
-        if self.k < len(self.subgoals) and self._targets() == before:
+        if self.k < len(self.subgoals) and self.targets() == before:
             self._arrive_here()              # Open -> Put -> Close: the target is right here
         else:
             self.mode = ""
@@ -401,7 +418,7 @@ class Policy:
         reach = 1.5 / self.cfg.cell
         cells = np.zeros_like(self.nav.visited)
         if slots:
-            cells = (np.max(view.class_map[slots], 0) > THRESHOLD) & disk(
+            cells = (np.max(view.class_map[slots], 0) > self.cfg.target_threshold) & disk(
                 self.cfg.grid, tuple(here), reach)
         ahead = np.array(self.nav.cell(*self.pose.ahead())) - here
         if not cells.any():
@@ -438,9 +455,20 @@ class Policy:
 
     def _route_ok(self, kind) -> bool:
         """The route of this kind goes on: every MoveAhead still lands on an open cell (when
-        trusting the plan: on a cell not bumped into)."""
-        return (self.route_kind == kind and bool(self.route)
-                and self.nav.still_open(self._node(), self.route, bumps_only=self.trust_plan))
+        trusting the plan: on a cell not bumped into; once the map has made the agent drop
+        `sway_after` routes before a MoveAhead, only the first `check_ahead` MoveAheads are
+        read on the map, the farther cells as the agent comes close and sees them best)."""
+        if self.route_kind != kind or not self.route:
+            return False
+        ahead = self.cfg.check_ahead if "near_checks_after" in self.stats else None
+        if self.nav.still_open(self._node(), self.route, bumps_only=self.trust_plan,
+                               ahead=ahead):
+            return True
+        if not self.moved:
+            self.dropped += 1
+            if self.dropped >= self.cfg.sway_after and ahead is None:
+                self.stats["near_checks_after"] = self.stats["actions"]
+        return False
 
     def _approach(self, view, targets):
         if self._route_ok("approach") and self.target_cell is not None and targets[self.target_cell]:
@@ -459,6 +487,7 @@ class Policy:
             res = self.nav.route(self._node(), goals)
             if res is not None:
                 self.target_cell, self.route, self.route_kind = best, res[0], "approach"
+                self.moved = False
                 if not self.route:
                     self._arrive()
                     return None
@@ -523,8 +552,9 @@ class Policy:
                 self.queue.extend(navlib.look_actions(self.pose.horizon, self.cfg.scan_horizon))
                 self.queue.extend([navlib.RIGHT] * self.cfg.explore_turns)
                 return None
-        self.explored += 1
-        self.stats["destinations"] += 1
+        if self.moved:                       # a route dropped before it moved is no destination
+            self.explored += 1
+            self.stats["destinations"] += 1
         if self.stats["destinations"] > self.cfg.give_up_after:
             self.done, self.ended_by = True, "give_up"
             return self._issue(STOP)
@@ -541,8 +571,10 @@ class Policy:
                 res = self.nav.route(self._node(), goal)
                 if res is not None and res[0]:
                     self.route, self.route_kind, self.mode = res[0], "explore", "explore"
+                    self.moved = False
                     return self._follow()
-        return self._issue(navlib.RIGHT)     # nowhere to go: turn and look
+        self.moved = True                    # nowhere to go: turn and look (a destination)
+        return self._issue(navlib.RIGHT)
 
     # -- searching closed receptacles -------------------------------------------------------
     def _start_search(self, view) -> bool:
@@ -570,7 +602,7 @@ class Policy:
     def _check_search(self, view) -> None:
         """After opening: the target inside ends the search, else the receptacle is closed."""
         cell = self.search["cell"]
-        if self._mask(view, self._targets()) is not None:
+        if self._mask(view, self.targets()) is not None:
             self.searched |= disk(self.cfg.grid, cell, 2)
             self.search, self.mode = None, ""
         else:

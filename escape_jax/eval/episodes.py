@@ -266,6 +266,8 @@ class _Lane:
     actions: list = dataclasses.field(default_factory=list)
     moved: int = 0
     video: object = None
+    in_view: set = dataclasses.field(default_factory=set)   # subgoals whose target was in view
+    in_view_steps: int = 0
 
 
 def failure_category(line: dict) -> str | None:
@@ -337,6 +339,7 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
     ok = np.ones(b, bool)
     size = sim_cfg.resolution
     stop_id = _action_id("Stop")
+    least_px = policy_cfg.min_mask_px * size * size / 90000.0
     final = _final_conditions(sim_cfg)
     fresh = False
     while any(lane is not None for lane in lanes):
@@ -348,6 +351,7 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
                 classes[i] = lane.agent.wants()
                 poses[i] = lane.agent.policy.pose_array()
         pstate, view = perception.step(pstate, frames, poses, ok, classes, states)
+        _note_in_view(lanes, frames, least_px)
         actions = np.full(b, stop_id, np.int32)
         masks = np.zeros((b, size, size), bool)
         rgb = np.asarray(frames.rgb) if video_dir is not None else None
@@ -391,6 +395,24 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
 
 
 
+def _note_in_view(lanes, frames, least_px: float) -> None:
+    """For the failure analysis only (the agent never sees it): whether the true semantic
+    image shows the current subgoal's target at least as large as the smallest mask the
+    policy acts on, so that "object not found" splits into never in view and seen but not
+    found in the map."""
+    sem = None
+    for i, lane in enumerate(lanes):
+        pol = lane.agent.policy if lane is not None else None
+        if pol is None or pol.subgoal() is None:
+            continue
+        if sem is None:
+            sem = np.asarray(frames.semantic)
+        wanted = [c for c in pol.targets() if c >= 0]
+        if wanted and np.isin(sem[i], wanted).sum() >= least_px:
+            lane.in_view.add(pol.k)
+            lane.in_view_steps += 1
+
+
 def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructions, aep,
           seed, expert) -> dict:
     spec, pol = lane.spec, lane.agent.policy
@@ -416,6 +438,8 @@ def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructi
         "parse_error": lane.plan["error"],
         "subgoals_done": pol.k, "subgoals_total": len(pol.subgoals), "ended_by": ended,
         "target_seen": bool(pol.seen[k]) if pol.seen else False,
+        "target_in_view": k in lane.in_view, "target_in_view_steps": lane.in_view_steps,
+        "target_best_prob": round(pol.best_prob, 3),
         "nav_failures": pol.stats["nav_failures"],
         "interaction_failures": pol.stats["interaction_failures"],
         "searches": pol.stats["searches"], "failures": fails,
@@ -478,7 +502,11 @@ def summarise(lines: Iterable[dict]) -> dict:
         m["ef_gc"] = m["plwgc"] / m["gc"] if m["gc"] else 0.0
     n = max(len(lines), 1)
     failures = {f: sum(l["failure"] == f for l in lines) / n for f in FAILURES}
+    # object not found although the truth showed it: perception's miss, not exploration's
+    in_view = (sum(l["failure"] == "object not found" and l["target_in_view"] for l in lines) / n
+               if all("target_in_view" in l for l in lines) else None)
     return {"metrics": out, "failures": failures, "episodes": len(lines),
+            "not_found_in_view": in_view,
             "parse_accuracy": sum(l["parse_correct"] for l in lines) / n}
 
 

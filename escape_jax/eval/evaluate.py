@@ -36,6 +36,14 @@ class EvalConfig:
     perception_dir: str | None = None
     monitor_dir: str | None = None
     parser_dir: str | None = None
+    policy: dict | None = None          # PolicyConfig overrides (`--policy-set KEY=VALUE`)
+
+    def policy_config(self, grid: int, cell: float):
+        """The policy's settings: the defaults on the perception's grid, then `policy`."""
+        from escape_jax.agent.policy import PolicyConfig
+        from escape_jax.config import with_overrides
+
+        return with_overrides(PolicyConfig(grid=grid, cell=cell), **(self.policy or {}))
 
     def check(self) -> None:
         from escape_jax.agent.perception import SOURCES
@@ -55,6 +63,15 @@ class EvalConfig:
             path = getattr(self, name)
             if path is not None and not Path(path).exists():
                 raise FileNotFoundError(f"--{name.replace('_', '-')} {path}: no such folder")
+        fixed = sorted(set(self.policy or {}) & {"aep", "grid", "cell", "horizon_min",
+                                                  "horizon_max"})
+        if fixed:
+            raise UserError(f"--policy-set cannot set {', '.join(fixed)}: --no-aep, the "
+                             "perception's grid and the simulator set them")
+        try:
+            self.policy_config(100, 0.25)       # an unknown key or a bad value is refused here
+        except ValueError as e:
+            raise UserError(f"--policy-set: {e}") from None
         if self.perception == "film":          # before any folder is written
             from escape_jax.agent.perception import check_film
             check_film(self.perception_dir)
@@ -63,6 +80,7 @@ class EvalConfig:
         name = self.split if self.data is None else Path(self.data).stem
         tag = f"{name}-{self.perception}-{self.instructions}-{self.language}"
         tag += "" if self.aep else "-noaep"
+        tag += "".join(f"-{k}{v}" for k, v in sorted((self.policy or {}).items()))
         tag += f"-s{self.seed}" + (f"-n{self.episodes}" if self.episodes else "")
         return Path("runs/evaluate") / tag
 
@@ -159,6 +177,7 @@ def main(cfg: EvalConfig, out=None, batch: int = 1, shard=(0, 1), resume: bool =
         if todo:
             E.run(todo, source, language=cfg.language, instructions=cfg.instructions, aep=cfg.aep,
                   seed=cfg.seed, batch=batch, sim_cfg=sim, parser_dir=cfg.parser_dir,
+                  policy_cfg=cfg.policy_config(source.grid, source.cell),
                   expert=expert, on_line=write, video_dir=video)
     if shard[1] > 1:
         print(f"shard {shard[0]}/{shard[1]}: {len(lines)} episodes in {path}; "

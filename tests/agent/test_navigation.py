@@ -48,6 +48,12 @@ def test_route_reaches_the_nearest_goal_and_goes_stale_when_blocked():
     everything = np.ones_like(floor)
     m.update(floor, everything)
     assert not m.still_open((2, 2, 0), actions)
+    first = [i for i, a in enumerate(actions) if a == navlib.MOVE][:2]
+    assert m.still_open((2, 2, 0), actions, ahead=1)      # the gap is not the first move
+    assert m.still_open((2, 2, 0), actions[:first[1]], ahead=None)
+    m.bump((4, 8))                                        # a bump counts however far
+    assert not m.still_open((2, 2, 0), actions, ahead=1)
+    m.stand((4, 8))
     assert m.route((2, 2, 0), goals) is None
     m.update(floor, floor)                         # unmapped beyond the room: a way round
     assert m.route((2, 2, 0), goals) is not None

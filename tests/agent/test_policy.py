@@ -12,8 +12,9 @@ G, S = 24, 60
 APPLE, COUNTER, FLOOR = cat.CLASS_ID["Apple"], cat.CLASS_ID["CounterTop"], cat.FLOOR_CLASS
 
 
-def view(policy, floor=None, target_cells=(), manip=(), mask=None):
-    """A View holding what `policy` asked for: Apple cells in the target's map slot."""
+def view(policy, floor=None, target_cells=(), manip=(), mask=None, prob=1.0):
+    """A View holding what `policy` asked for: Apple cells (probability `prob`) in the
+    target's map slot."""
     asked = policy.wants()
     nav = np.zeros((G, G), bool) if floor is None else floor
     top = np.where(nav, FLOOR, 255).astype(np.uint8)
@@ -22,7 +23,7 @@ def view(policy, floor=None, target_cells=(), manip=(), mask=None):
     for k, c in enumerate(asked):
         if c == APPLE:
             for cell in target_cells:
-                cmap[k][cell] = 1.0
+                cmap[k][cell] = prob
                 top[cell] = APPLE
             if mask is not None:
                 masks[k] = mask
@@ -176,9 +177,23 @@ def test_a_map_that_changes_its_mind_makes_the_agent_trust_its_plan():
         moved += a == "MoveAhead_25"
     assert p.trust_plan and p.stats["trusted_after"] >= p.cfg.stuck_after
     assert moved >= 5 and p.nav.visited.sum() > 4
+    # two routes dropped before a MoveAhead: routes are read on the map near the agent only,
+    # and the dropped ones did not count as destinations (only routes that moved did)
+    assert 0 < p.stats["near_checks_after"] <= p.stats["trusted_after"]
+    assert p.stats["destinations"] <= moved
 
 
 def test_a_steady_map_never_makes_the_agent_trust_its_plan():
     p = policy()
     steps(p, 120, floor=room())
     assert not p.trust_plan and "trusted_after" not in p.stats
+    assert "near_checks_after" not in p.stats and p.dropped == 0
+
+
+@pytest.mark.parametrize("threshold", [0.5, 0.2])
+def test_a_faint_target_cell_is_a_target_only_under_a_lower_threshold(threshold):
+    p = policy(aep=False, target_threshold=threshold)
+    acts = [a for a, _ in steps(p, 40, floor=room(), target_cells=[(12, 18)], prob=0.3,
+                                mask=blob())]
+    assert ("PickupObject" in acts) == (threshold < 0.3)
+    assert bool(p.seen[0]) == (threshold < 0.3)

@@ -7,6 +7,7 @@ import shutil
 import pytest
 
 from escape_jax.cli import main as cli
+from escape_jax.agent.policy import PolicyConfig
 from escape_jax.eval import episodes as E
 from escape_jax.eval import evaluate as ev
 
@@ -15,7 +16,8 @@ FIELDS = {"id", "split", "task_id", "ann_index", "floor_plan", "task_type", "ins
           "language", "perception", "oracle", "gt_masks", "aep", "seed", "success",
           "goal_satisfied", "goal_total", "steps", "path_length_m", "expert_length",
           "expert_length_ours", "expert_success_ours", "parse_correct", "parse", "parse_error",
-          "subgoals_done", "subgoals_total", "ended_by", "target_seen", "nav_failures",
+          "subgoals_done", "subgoals_total", "ended_by", "target_seen", "target_in_view",
+          "target_in_view_steps", "target_best_prob", "nav_failures",
           "interaction_failures", "searches", "trusted_plan_after", "failures", "seconds",
           "actions", "failure"}
 
@@ -51,8 +53,12 @@ def test_every_episode_has_a_line_with_every_field(full):
         assert line["oracle"] and line["split"] == "two.jsonl.gz" and line["expert_length"] > 0
         assert line["expert_length_ours"] > 0 and len(line["actions"]) == line["steps"] + (
             line["actions"].endswith("X"))
+        if line["success"]:        # it acted on its last target: that target was in view
+            assert line["target_in_view"] and 0 < line["target_in_view_steps"] <= line["steps"]
     summary = json.loads((root / "full" / "summary.json").read_text())
     assert summary["episodes"] == 4 and set(summary["failures"]) == set(E.FAILURES)
+    assert summary["not_found_in_view"] == sum(
+        l["failure"] == "object not found" and l["target_in_view"] for l in lines) / 4
     assert 0 <= summary["metrics"]["all"]["plwsr"] <= summary["metrics"]["all"]["sr"] + 1e-9
     assert summary["checkpoint"] is None                 # the oracle reads no checkpoint
     from escape_jax.eval.evaluate import checkpoint_name
@@ -111,6 +117,11 @@ def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkey
              (on_data + ["--shard", "x"], "--shard must be i/n"),
              (on_data + ["--perception-dir", str(tmp_path / "none")], "no such folder"),
              (on_data + ["--out", str(root / "full"), "--seed", "1"], "another configuration"),
+             (on_data + ["--out", str(root / "full"), "--policy-set", "reach=1.5"],
+              "differs in policy"),
+             (on_data + ["--policy-set", "speed=2"], "unknown config key 'speed'"),
+             (on_data + ["--policy-set", "aep=false"], "cannot set aep"),
+             (on_data + ["--policy-set", "target_threshold=1.5"], "(0, 1)"),
              (on_data + ["--out", str(root / "full")], "--resume")]
     for args, msg in cases:
         assert cli(args) == 2, args
@@ -119,6 +130,14 @@ def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkey
     assert len(ev.read_lines(root / "full" / "episodes.jsonl")) == 4     # left intact
     assert cli(["evaluate", "merge", str(tmp_path)]) == 2
     assert "no config.json" in capsys.readouterr().err
+
+
+def test_policy_overrides_reach_the_agent_and_name_the_folder():
+    cfg = ev.EvalConfig(perception="oracle", policy={"target_threshold": 0.3, "reach": 1.5})
+    pol = cfg.policy_config(100, 0.25)
+    assert pol.target_threshold == 0.3 and pol.reach == 1.5 and pol.grid == 100
+    assert cfg.default_out().name == "valid_seen-oracle-steps-parser-reach1.5-target_threshold0.3-s0"
+    assert ev.EvalConfig().policy_config(80, 0.3125) == PolicyConfig(grid=80, cell=0.3125)
 
 
 def test_failure_categories_follow_the_paper():
