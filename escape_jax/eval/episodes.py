@@ -444,6 +444,7 @@ def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructi
         "interaction_failures": pol.stats["interaction_failures"],
         "searches": pol.stats["searches"], "failures": fails,
         "trusted_plan_after": pol.stats.get("trusted_after"),
+        "near_checks_after": pol.stats.get("near_checks_after"),
         "seconds": round(time.time() - lane.t0, 2),
         "actions": "".join(CODES[a] for a in lane.actions),
     }

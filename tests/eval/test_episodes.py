@@ -17,8 +17,8 @@ FIELDS = {"id", "split", "task_id", "ann_index", "floor_plan", "task_type", "ins
           "goal_satisfied", "goal_total", "steps", "path_length_m", "expert_length",
           "expert_length_ours", "expert_success_ours", "parse_correct", "parse", "parse_error",
           "subgoals_done", "subgoals_total", "ended_by", "target_seen", "target_in_view",
-          "target_in_view_steps", "target_best_prob", "nav_failures",
-          "interaction_failures", "searches", "trusted_plan_after", "failures", "seconds",
+          "target_in_view_steps", "target_best_prob", "nav_failures", "interaction_failures",
+          "searches", "trusted_plan_after", "near_checks_after", "failures", "seconds",
           "actions", "failure"}
 
 
