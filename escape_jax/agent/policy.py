@@ -96,6 +96,10 @@ class PolicyConfig:
     horizon_min: int = -30
     horizon_max: int = 60
 
+    def least_mask_px(self, pixels: int) -> float:
+        """The smallest mask component worth acting on in a frame of `pixels` pixels."""
+        return self.min_mask_px * pixels / 90000.0
+
     def __post_init__(self):
         if not 0.0 < self.target_threshold < 1.0:
             raise ValueError(f"target_threshold must lie in (0, 1), got {self.target_threshold}")
@@ -254,7 +258,7 @@ class Policy:
         if how == "avoid" and not self._near_put():
             other = None
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m.astype(np.uint8), 8)
-        least = self.cfg.min_mask_px * m.size / 90000.0
+        least = self.cfg.least_mask_px(m.size)
         parts = [labels == i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA], kind="stable") + 1
                  if stats[i, cv2.CC_STAT_AREA] >= least]
         if other is not None and how == "avoid":

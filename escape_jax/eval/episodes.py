@@ -339,7 +339,7 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
     ok = np.ones(b, bool)
     size = sim_cfg.resolution
     stop_id = _action_id("Stop")
-    least_px = policy_cfg.min_mask_px * size * size / 90000.0
+    least_px = policy_cfg.least_mask_px(size * size)
     final = _final_conditions(sim_cfg)
     fresh = False
     while any(lane is not None for lane in lanes):
@@ -400,17 +400,25 @@ def _note_in_view(lanes, frames, least_px: float) -> None:
     image shows the current subgoal's target at least as large as the smallest mask the
     policy acts on, so that "object not found" splits into never in view and seen but not
     found in the map."""
-    sem = None
+    targets = np.full((len(lanes), 2), -1, np.int32)
     for i, lane in enumerate(lanes):
-        pol = lane.agent.policy if lane is not None else None
-        if pol is None or pol.subgoal() is None:
-            continue
-        if sem is None:
-            sem = np.asarray(frames.semantic)
-        wanted = [c for c in pol.targets() if c >= 0]
-        if wanted and np.isin(sem[i], wanted).sum() >= least_px:
-            lane.in_view.add(pol.k)
+        if lane is not None:
+            targets[i] = lane.agent.policy.targets()
+    if not (targets >= 0).any():
+        return
+    counts = np.asarray(_target_pixels(frames.semantic, jnp.asarray(targets)))  # B ints
+    for i, lane in enumerate(lanes):
+        if lane is not None and (targets[i] >= 0).any() and counts[i] >= least_px:
+            lane.in_view.add(lane.agent.policy.k)
             lane.in_view_steps += 1
+
+
+@jax.jit
+def _target_pixels(semantic, targets):
+    """i32[B]: the pixels of each lane's target classes (`targets` i32[B, 2], -1 for none),
+    counted where the frames are, so that a step moves B integers to the host, not images."""
+    t = targets[:, :, None, None]
+    return jnp.sum(jnp.any((semantic[:, None] == t) & (t >= 0), 1), (1, 2))
 
 
 def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructions, aep,
