@@ -92,6 +92,10 @@ class MappingConfig:
                                    # half-width (metres) around its pixel's expected depth
                                    # (FILM's point depth) instead of the predicted share of
                                    # the 0.5 m bin triangle at the probe's depth
+    lift_slots: int = 1536         # cells whose lift probes are read per frame: those on the
+                                   # image within the depth the bins reach, nearest first (at
+                                   # most 1,000 of 0.25 m for any pose of the shipped camera,
+                                   # tests/model/test_lift.py; so exact); 0 = every cell
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -125,6 +129,8 @@ class MappingConfig:
             raise UserError("lift reads the class vectors' masks where the depth head puts "
                             "each pixel: needs depth_bins > 0 and class_embed=True (not "
                             "static_queries)")
+        if self.lift_slots < 0:
+            raise UserError(f"lift_slots must be >= 0 (0: every cell), got {self.lift_slots}")
         if self.lift_width < 0:
             raise UserError(f"lift_width must be >= 0 metres, got {self.lift_width}")
         if self.depth_evidence and not self.ome_geometry:

@@ -19,7 +19,7 @@ from escape_jax.model.depth import anchor_evidence, point_evidence
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
 from escape_jax.model.heads import DepthHead, MapHead, PixelHead
-from escape_jax.model.lift import LiftReadout, accumulate, cell_evidence
+from escape_jax.model.lift import LiftReadout, accumulate, cell_evidence, lift_cells
 from escape_jax.model.ome import select_cells
 
 
@@ -131,9 +131,8 @@ class EpisodicSpatialMemory(nn.Module):
         sel = None
         if cfg.ome_slots < cfg.num_cells:
             sel = select_cells(hit, dist, cfg.ome_slots)
-        anchor_w, evidence = None, None
-        lift_shares = cfg.lift and (cfg.lift_mean or not cfg.lift_width)
-        if cfg.depth_weighting or cfg.depth_evidence or lift_shares:
+        anchor_w, evidence, shares = None, None, None
+        if cfg.depth_weighting or cfg.depth_evidence:
             shares = anchor_evidence(depth, probe_uv, probe_depth, cfg,
                                      with_inside=cfg.lift_mean)       # N, D + 1, 2 (3)
             anchor_w = shares[:, :-1, 0] if cfg.depth_weighting else None
@@ -143,19 +142,39 @@ class EpisodicSpatialMemory(nn.Module):
             geo = jnp.concatenate([geo, shares[..., :2].reshape(shares.shape[0], -1),
                                    floor_seen[:, None].astype(geo.dtype)], -1)
         if cfg.lift:
-            at = (point_evidence(depth, probe_uv, probe_depth, cfg) if cfg.lift_width
-                  else shares[..., 0])
-            now = cell_evidence(self.grounder.class_logits(feat2d), at, probe_uv, cfg)
-            seen = None
-            if cfg.lift_mean:          # some probe in view and not hidden behind the surface
-                seen = jnp.max(shares[..., 2] - shares[..., 1], -1)
-            evidence = accumulate(prev_evidence, now, seen, cfg)
+            evidence = self._lift(feat2d, depth, probe_uv, probe_depth, dist, shares,
+                                  prev_evidence)
         mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
                            geo if cfg.ome_geometry else None, anchor_w)
         logits = self.map_head(mem)
         if cfg.lift:
             logits = logits + self.lift_readout(evidence)
         return mem, logits, feat2d, hit, depth, evidence
+
+    def _lift(self, feat2d, depth, probe_uv, probe_depth, dist, shares, prev_evidence):
+        """The memory's lifted evidence after this frame (model/lift.py), read for the cells
+        `lift_cells` picks (the rest see nothing this frame)."""
+        cfg = self.cfg
+        n = probe_uv.shape[0]
+        class_logits = self.grounder.class_logits(feat2d)
+        margin = 0.5 / min(class_logits.shape[1], depth.shape[1])   # half a pixel
+        cells = lift_cells(probe_uv, probe_depth, dist, cfg, margin)
+        if cells is not None:
+            probe_uv, probe_depth = probe_uv[cells], probe_depth[cells]
+            shares = None if shares is None else shares[cells]
+        if shares is None and (cfg.lift_mean or not cfg.lift_width):
+            shares = anchor_evidence(depth, probe_uv, probe_depth, cfg,
+                                     with_inside=cfg.lift_mean)
+        at = (point_evidence(depth, probe_uv, probe_depth, cfg) if cfg.lift_width
+              else shares[..., 0])
+        now = cell_evidence(class_logits, at, probe_uv, cfg)
+        seen = None
+        if cfg.lift_mean:              # some probe in view and not hidden behind the surface
+            seen = jnp.max(shares[..., 2] - shares[..., 1], -1)
+        if cells is not None:
+            now = jnp.zeros((n, now.shape[-1]), now.dtype).at[cells].set(now)
+            seen = None if seen is None else jnp.zeros(n, seen.dtype).at[cells].set(seen)
+        return accumulate(prev_evidence, now, seen, cfg)
 
     def pixels(self, x):
         """f32[h, w, D]: the 2D object features of a normalised frame alone (no memory), for

@@ -38,6 +38,32 @@ def cell_evidence(class_logits, at, probe_uv, cfg: MappingConfig) -> jax.Array:
     return jnp.max(at[..., None] * prob, axis=1)
 
 
+def reachable(probe_uv, probe_depth, cfg: MappingConfig, margin: float) -> jax.Array:
+    """bool[N]: cells with a probe whose evidence can be non-zero this frame: on the image
+    (within `margin` of it in normalised (u, v), where a bilinear read still touches the
+    border pixels) and within the depth the lift weights reach (the bins' triangles or
+    `lift_width`'s). A superset of the cells `cell_evidence` gives anything."""
+    step = cfg.depth_max / cfg.depth_bins
+    reach = cfg.depth_max + max(step, cfg.lift_width)
+    on = jnp.all((probe_uv > -margin) & (probe_uv < 1.0 + margin), -1)
+    return jnp.any(on & (probe_depth > -step) & (probe_depth < reach), -1)
+
+
+def lift_cells(probe_uv, probe_depth, dist, cfg: MappingConfig, margin: float):
+    """i32[lift_slots]: the cells whose evidence is read this frame, reachable ones first,
+    nearest first; None when the slots cover the grid. Every other cell's evidence is zero,
+    so reading only these is exact while the reachable cells fit the slots (at most 1,000
+    for any pose of the shipped camera: tests/model/test_lift.py); beyond, the farthest are
+    dropped. The gather over 87 class channels was 2/3 of the cpu preset's step at 10,000
+    cells (80 of 118 ms)."""
+    n = probe_uv.shape[0]
+    if not cfg.lift_slots or cfg.lift_slots >= n:
+        return None
+    near = jnp.zeros(n) if dist is None else -dist
+    score = jnp.where(reachable(probe_uv, probe_depth, cfg, margin), near, -jnp.inf)
+    return jax.lax.top_k(score, cfg.lift_slots)[1]
+
+
 def evidence_channels(cfg: MappingConfig) -> int:
     """Channels of `Memory.evidence`: the 87 classes, and with `lift_mean` the running count of
     frames that saw the cell (the mean's denominator) last."""

@@ -1,6 +1,7 @@
 """Lifted class evidence (`MappingConfig.lift`): what each probe reads, the running maximum in
 the memory, its geometry (moving the grid's origin by whole cells moves the evidence by the same
-cells) and the config's checks."""
+cells), reading only the reachable cells (`lift_slots`: exact, and enough for the shipped
+camera) and the config's checks."""
 
 import dataclasses
 
@@ -13,7 +14,7 @@ from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import cell_geometry
 from escape_jax.model.deform_attn import sample_at
-from escape_jax.model.lift import accumulate, cell_evidence, evidence_channels
+from escape_jax.model.lift import accumulate, cell_evidence, evidence_channels, reachable
 
 CFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
 
@@ -99,3 +100,53 @@ def test_lift_mean_averages_over_the_frames_that_saw_the_cell():
                                     mapping.observation(_frame(1), 0.0, 0.0, 0.0, 30.0))
     assert mem.evidence.shape == (16, 16, 88) and float(mem.evidence[..., 87].max()) > 0.5
     assert out.map_logits.shape == (16, 16, 87)
+
+
+@pytest.mark.parametrize("width", [0.0, 1.0])
+def test_reading_only_the_reachable_cells_is_exact(width):
+    """A 40 x 40 grid (1,600 cells) read through 400 slots gives the same evidence and map as
+    every cell read, frame after frame; through 40 slots (fewer than the reachable cells) it
+    does not."""
+    full = dataclasses.replace(CFG, grid_size=40, map_extent=10.0, lift_width=width,
+                               lift_slots=0)
+    params = mapping.init_params(0, full)
+    runs = {}
+    for slots in (0, 400, 40):
+        cfg = dataclasses.replace(full, lift_slots=slots)
+        mem = mapping.init_memory(params, cfg)
+        out = []
+        for t, (yaw, hor) in enumerate(((0.0, 30.0), (90.0, 0.0), (200.0, -30.0), (300.0, 60.0))):
+            mem, o = mapping.mapping_step(params, mem,
+                                          mapping.observation(_frame(t), 0.4, -0.3, yaw, hor))
+            out.append((np.asarray(mem.evidence), np.asarray(o.map_logits)))
+        runs[slots] = out
+    for (e0, m0), (e1, m1) in zip(runs[0], runs[400]):
+        np.testing.assert_array_equal(e1, e0)
+        np.testing.assert_allclose(m1, m0, atol=1e-6)
+    assert runs[0][-1][0].max() > 0.05
+    assert np.abs(runs[40][-1][0] - runs[0][-1][0]).max() > 1e-3
+
+
+def test_the_shipped_camera_reaches_fewer_cells_than_the_slots():
+    """Every yaw (5 degrees apart) and horizon of the simulator (-30..60), at sub-cell
+    offsets: the cells of 0.25 m whose probes can see evidence number at most ~1,000, under
+    the default `lift_slots` (the shipped model's camera, depth bins and 100 x 100 grid)."""
+    import jax
+
+    from escape_jax.config import SimConfig
+
+    cfg = MappingConfig.cpu(depth_bins=16, depth_max=8.0, fine_masks=True, lift=True)
+    sim = SimConfig()
+    margin = 0.5 / 16                                    # half a pixel of the 16 x 16 depth map
+
+    @jax.jit
+    def count(pose):
+        _, uv, depth = cell_geometry(cfg, pose, jnp.zeros(2))
+        return jnp.sum(reachable(uv, depth, cfg, margin))
+
+    rng = np.random.default_rng(0)
+    poses = [(*rng.uniform(-0.5, 0.5, 2), yaw, hor)
+             for hor in range(sim.horizon_min, sim.horizon_max + 1, 5)
+             for yaw in range(0, 360, 5)]
+    counts = np.asarray(jax.vmap(count)(jnp.asarray(poses, jnp.float32)))
+    assert 900 < counts.max() <= 0.75 * cfg.lift_slots, counts.max()
