@@ -222,6 +222,18 @@ BASINS = frozenset({"SinkBasin", "BathtubBasin"})
 # stand a median 0.1 m above its box's floor (docs/alfred_scenes.md).
 PUT_LIFT = {"Microwave": 0.1}
 
+# The map classes by kind, for the map mIoU per group (issue 22): what the agent picks up
+# ("small": the pickupable classes, a cell or two each), furniture and other receptacles it
+# puts into or onto ("large"), fixed things neither ("fixtures": lamps, faucets, toilets...),
+# Floor, and Other (walls and everything outside the 85 interest objects).
+SMALL_CLASSES = tuple(i for i, c in enumerate(INTEREST_OBJECTS) if c in PICKUPABLE)
+LARGE_CLASSES = tuple(i for i, c in enumerate(INTEREST_OBJECTS)
+                      if c in RECEPTACLES and c not in PICKUPABLE)
+MAP_GROUPS = {"small": SMALL_CLASSES, "large": LARGE_CLASSES,
+              "fixtures": tuple(i for i in range(len(INTEREST_OBJECTS))
+                                if i not in SMALL_CLASSES and i not in LARGE_CLASSES),
+              "floor": (FLOOR_CLASS,), "other": (OTHER_CLASS,)}
+
 TASK_TYPES = (
     "pick_and_place_simple",
     "pick_two_obj_and_place",

@@ -105,6 +105,8 @@ def seeds_table(rows) -> list[str]:
 
 
 PERCEPTION = (("map_miou", "map mIoU"), ("image_miou", "image mIoU"), ("floor_iou", "Floor IoU"),
+              ("map_miou_large", "furniture mIoU"), ("map_miou_small", "small-object mIoU"),
+              ("map_recall_small", "small-object recall"),
               ("depth_absrel", "depth AbsRel"), ("depth_delta1", "depth delta<1.25"))
 
 

@@ -34,7 +34,7 @@ def test_perception_rows_name_their_source_control_and_missing_metrics(tables, t
         ("escape", "shipped", "black"), ("film", "film_cpu", "none")]
     table = tables.perception_table(rows)
     assert table[2].startswith("| dev_unseen | escape | shipped | black frames | 40 | 0.0002 |")
-    assert "| film | film_cpu | real | 40 | 0.2500 | - | - | 0.125 | - |" in table[3]
+    assert "| film | film_cpu | real | 40 | 0.2500 | - | - | - | - | - | 0.125 | - |" in table[3]
     with pytest.raises(SystemExit, match="no eval perception lines"):
         tables.load_perception([_write(tmp_path / "empty.jsonl", [])])
 

@@ -3,6 +3,9 @@
 * Map mIoU: the predicted 87-class map (sigmoid > 0.5) against the cumulative map label, over
   every cell of every evaluated frame; IoU per class from the summed intersections and unions,
   averaged over the classes that occur (union > 0).
+  Per group of classes (small pickupable objects, large furniture and receptacles, fixtures,
+  Floor, Other = walls and the rest): the mIoU over the group's classes and its recall, the
+  share of its labelled cells predicted (`group_scores`): the agent looks for small objects.
 * Image mIoU: for each frame and each class present in its true semantic image, the grounding
   mask (sigmoid > 0.5, at the frame's resolution) against the class's true mask; summed per
   class, averaged over classes. These are the paper's Table 3 measures.
@@ -92,7 +95,7 @@ def make_episode_eval(mcfg: MappingConfig, source: str = "escape"):
             ii = jnp.sum(masks & truth, (1, 2)) * present
             iu = jnp.sum(masks | truth, (1, 2)) * present
             ds = jnp.zeros(3) if dpred is None else depth_scores(dpred, d, ok)
-            return state, (mi, mu, ii, iu, ds)
+            return state, (mi, mu, ii, iu, ds, jnp.sum(ml, (0, 1)) * ok)
 
         _, sums = jax.lax.scan(body, state, (rgb, pose, map_label, semantic, depth, valid))
         return jax.tree.map(lambda x: x.sum(0), sums)
@@ -132,7 +135,7 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
     labeller = window_labeller(sim, mcfg.grid_size, mcfg.cell)
     run = make_episode_eval(mcfg, source)
     k = cat.NUM_CLASSES
-    acc = [np.zeros(k) for _ in range(4)] + [np.zeros(3)]
+    acc = [np.zeros(k) for _ in range(4)] + [np.zeros(3), np.zeros(k)]
     n = len(ds) if limit is None else min(limit, len(ds))
     reach = default_shift(mcfg) if shift_cells is None else shift_cells
     with Progress(n, "eval perception", quiet=quiet) as bar:
@@ -158,7 +161,21 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
             "floor_iou": float(acc[0][floor] / acc[1][floor]) if acc[1][floor] else 0.0,
             "depth_absrel": float(rel / pixels) if has_depth else None,
             "depth_delta1": float(close / pixels) if has_depth else None,
+            **group_scores(acc[0], acc[1], acc[5]),
             "n": n, "frames": frames, "control": control, "source": source}
+
+
+def group_scores(inter: np.ndarray, union: np.ndarray, label: np.ndarray) -> dict:
+    """Per group of classes (`categories.MAP_GROUPS`): the map mIoU over its classes that occur
+    (`map_miou_<group>`) and the share of its labelled cells predicted (`map_recall_<group>`,
+    summed over the group's classes; 0 where nothing is labelled)."""
+    out = {}
+    for name, ids in cat.MAP_GROUPS.items():
+        ids = list(ids)
+        out[f"map_miou_{name}"] = _miou(inter[ids], union[ids])
+        n = label[ids].sum()
+        out[f"map_recall_{name}"] = float(inter[ids].sum() / n) if n else 0.0
+    return out
 
 
 def monitor_scores(pred: np.ndarray, label: np.ndarray) -> dict:

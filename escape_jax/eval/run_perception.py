@@ -123,6 +123,8 @@ def main(split: str, data=None, layouts=None, limit: int | None = PERCEPTION_TRA
     tag = {} if control == "none" else {"control": control}
     tag = tag if source == "escape" else {**tag, "perception": source}
     names = [("map_miou", "mIoU"), ("image_miou", "mIoU"), ("floor_iou", "IoU")]
+    names += [(k, "mIoU" if k.startswith("map_miou_") else "fraction")
+              for k in res if k.startswith(("map_miou_", "map_recall_"))]
     if res["depth_absrel"] is not None:
         names += [("depth_absrel", "AbsRel"), ("depth_delta1", "fraction")]
     lines = [{"name": name, "split": split_name, "value": res[name], "unit": unit,

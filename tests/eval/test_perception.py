@@ -34,6 +34,25 @@ def test_miou_sums_over_frames_then_averages_the_classes_that_occur():
     assert _miou(np.zeros(3), np.zeros(3)) == 0.0
 
 
+def test_group_scores_average_each_group_and_sum_its_recall():
+    """Small objects: Apple 1 of 2 labelled cells found (union 3), Mug 0 of 2 (union 2): mIoU
+    (1/3 + 0) / 2, recall 1/4; Floor 3/4 and recall 3/3; no large class occurs."""
+    from escape_jax import categories as cat
+    from escape_jax.eval.perception import group_scores
+
+    inter, union, label = (np.zeros(cat.NUM_CLASSES) for _ in range(3))
+    apple, mug, floor = cat.CLASS_ID["Apple"], cat.CLASS_ID["Mug"], cat.FLOOR_CLASS
+    inter[[apple, mug, floor]] = [1, 0, 3]
+    union[[apple, mug, floor]] = [3, 2, 4]
+    label[[apple, mug, floor]] = [2, 2, 3]
+    g = group_scores(inter, union, label)
+    assert g["map_miou_small"] == pytest.approx(1 / 6) and g["map_recall_small"] == 0.25
+    assert g["map_miou_floor"] == 0.75 and g["map_recall_floor"] == 1.0
+    assert g["map_miou_large"] == 0.0 and g["map_recall_large"] == 0.0
+    assert set(cat.MAP_GROUPS["small"]).isdisjoint(cat.MAP_GROUPS["large"])
+    assert sum(len(v) for v in cat.MAP_GROUPS.values()) == cat.NUM_CLASSES
+
+
 def test_perception_and_monitor_evaluation_run(data):
     from escape_jax.eval.run_perception import monitor_eval
     from escape_jax.train.config import MonitorTrainConfig
@@ -44,6 +63,7 @@ def test_perception_and_monitor_evaluation_run(data):
     params = mapping.init_params(0, mcfg)
     res = evaluate_perception(params, mcfg, str(data), frames=4, quiet=True)
     assert res["n"] == 2 and 0.0 <= res["map_miou"] <= 1.0 and 0.0 <= res["image_miou"] <= 1.0
+    assert 0.0 <= res["map_recall_small"] <= 1.0 and 0.0 <= res["map_recall_floor"] <= 1.0
     cfg = MonitorTrainConfig.tiny()
     mon = compiled_monitor(cfg)[2](0).params
     sc = monitor_eval(mon, cfg, TrajectoryDataset(data), (params, mcfg), frames=6)
@@ -157,7 +177,9 @@ def test_train_film_then_score_it(data, tmp_path, capsys):
                      str(run / "export"), "--data", str(data), "--frames", "3", "--json"]) == 0
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     names = {x["name"] for x in lines}
-    assert {"map_miou", "image_miou", "floor_iou", "depth_absrel", "depth_delta1"} == names
+    groups = {f"map_{m}_{g}" for m in ("miou", "recall")
+              for g in ("small", "large", "fixtures", "floor", "other")}
+    assert {"map_miou", "image_miou", "floor_iou", "depth_absrel", "depth_delta1"} | groups == names
     assert all(x["perception"] == "film" for x in lines)
 
 

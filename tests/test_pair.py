@@ -1,0 +1,51 @@
+"""experiments/pair.py: two runs compared episode by episode, with the exact sign test."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def pair():
+    spec = importlib.util.spec_from_file_location("pair", ROOT / "experiments" / "pair.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _line(i, success, gc, actions):
+    return {"id": f"ep{i}", "success": success, "goal_satisfied": gc, "goal_total": 2,
+            "actions": actions, "steps": len(actions)}
+
+
+def test_gained_and_lost_are_counted_on_the_shared_episodes(pair, tmp_path):
+    a = [_line(0, True, 2, ["A"]), _line(1, False, 0, ["A", "B"]), _line(2, False, 1, ["C"]),
+         _line(3, True, 2, ["D"])]
+    b = [_line(0, True, 2, ["A"]), _line(1, True, 2, ["B"]), _line(2, True, 2, ["C", "C"]),
+         _line(9, True, 2, ["E"])]                      # ep3 only in A, ep9 only in B
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "episodes.shard-0-of-2.jsonl").write_text(
+        "".join(json.dumps(x) + "\n" for x in a[:2]))
+    (tmp_path / "a" / "episodes.shard-1-of-2.jsonl").write_text(
+        "".join(json.dumps(x) + "\n" for x in a[2:]))
+    (tmp_path / "b.jsonl").write_text("".join(json.dumps(x) + "\n" for x in b))
+    r = pair.compare(pair.lines(str(tmp_path / "a")), pair.lines(str(tmp_path / "b.jsonl")))
+    assert (r["episodes"], r["same_actions"], r["success_a"], r["success_b"]) == (3, 1, 1, 3)
+    assert (r["gained"], r["lost"], r["gained_ids"]) == (2, 0, ["ep1", "ep2"])
+    assert r["gc_diff"] == pytest.approx((0 + 1 + 0.5) / 3)
+    assert r["sign_p"] == 0.5
+
+
+def test_the_sign_test_is_the_exact_two_sided_binomial(pair):
+    assert pair.sign_test(6, 0) == pytest.approx(2 / 64)
+    assert pair.sign_test(0, 0) == 1.0 and pair.sign_test(3, 3) == 1.0
+    assert pair.sign_test(1, 9) == pytest.approx(2 * 11 / 1024)
+
+
+def test_a_folder_without_lines_is_refused(pair, tmp_path):
+    with pytest.raises(SystemExit, match="no episode lines"):
+        pair.lines(str(tmp_path))
