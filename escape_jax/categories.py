@@ -224,7 +224,7 @@ PUT_LIFT = {"Microwave": 0.1}
 
 # The map classes by kind, for the map mIoU per group (issue 22): what the agent picks up
 # ("small": the pickupable classes, a cell or two each), furniture and other receptacles it
-# puts into or onto ("large"), fixed things neither ("fixtures": lamps, faucets, toilets...),
+# puts into or onto ("large"), fixed things neither ("fixtures": the lamps and the faucet),
 # Floor, and Other (walls and everything outside the 85 interest objects).
 SMALL_CLASSES = tuple(i for i, c in enumerate(INTEREST_OBJECTS) if c in PICKUPABLE)
 LARGE_CLASSES = tuple(i for i, c in enumerate(INTEREST_OBJECTS)

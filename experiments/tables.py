@@ -14,6 +14,7 @@ the summaries used into DIR (committed), so `python experiments/tables.py docs/r
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -21,7 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from escape_jax.agent.policy import REVISION
+from escape_jax.agent.policy import REVISION, PolicyConfig
 
 ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "film", "escape")
 FAILURES = ("language error", "object not found", "navigation collision",
@@ -56,6 +57,12 @@ def load(paths) -> list[dict]:
         if c["perception"] != "expert" and s.get("policy") != REVISION:  # an older policy
             tag += (f" [policy of {s['policy']}]" if "policy" in s
                     else f" [policy before {REVISION}]")
+        sets = dict(c.get("policy") or {})                 # --policy-set overrides
+        if s.get("policy") == REVISION:                    # today's defaults change nothing
+            default = {f.name: f.default for f in dataclasses.fields(PolicyConfig)}
+            sets = {k: v for k, v in sets.items() if default.get(k, object()) != v}
+        if sets:
+            tag += " [" + ", ".join(f"{k}={v}" for k, v in sorted(sets.items())) + "]"
         seed = int(c.get("seed", 0))
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
                      "language": c["language"], "base": base, "label": base + tag,

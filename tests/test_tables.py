@@ -52,6 +52,13 @@ def test_agent_rows_name_the_checkpoint_and_an_older_policy(tables, tmp_path):
         summary("now", "escape", checkpoint="lift", policy=tables.REVISION),
         summary("old", "escape", checkpoint="stage 9"),                # before the revision
         summary("dated", "film", checkpoint="film_cpu", policy="2026-01-01")])
+    rows += tables.load([_write(tmp_path / "set.json", [{
+        "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
+                   "perception": "escape", "aep": True,
+                   "policy": {"target_threshold": 0.1, "sway_after": 2}},   # 2: the default
+        "checkpoint": "lift", "policy": tables.REVISION}])])
+    assert rows[-1]["name"] == "escape (lift) [target_threshold=0.1]"
+    rows = rows[:-1]
     assert sorted(r["name"] for r in rows) == [
         "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]", "expert",
         "film (film_cpu) [policy of 2026-01-01]", "oracle",
