@@ -2,7 +2,8 @@
 
 An output folder holds one configuration: `config.json` (what was run), the episode lines
 (`episodes.jsonl`, or `episodes.shard-I-of-N.jsonl` per shard) and, once complete,
-`summary.json` with the metrics. A folder holding another configuration's lines is refused,
+`summary.json` with the metrics. A folder holding another configuration's lines (another
+policy revision or perception checkpoint included: `folder_identity`) is refused,
 and so are lines already there without `--resume`: nothing written is ever overwritten.
 `escape evaluate merge DIR` checks the shards and writes the merged lines and summary.
 """
@@ -103,9 +104,17 @@ def read_lines(path: Path) -> list[dict]:
     return out
 
 
+def folder_identity(cfg: EvalConfig) -> dict:
+    """What a folder's lines are run with, its `config.json`: the configuration, the policy's
+    revision and the perception checkpoint read (the shipped one changes between releases).
+    Resuming, reusing or merging lines of another identity would mix two agents."""
+    return {**dataclasses.asdict(cfg), "policy_revision": REVISION,
+            "checkpoint": checkpoint_name(cfg)}
+
+
 def _prepare(out: Path, cfg: EvalConfig, shard, resume: bool) -> list[dict]:
     """Create or check the output folder; the lines already written (empty unless resuming)."""
-    want = dataclasses.asdict(cfg)
+    want = folder_identity(cfg)
     cfg_file = out / "config.json"
     if cfg_file.exists():
         have = json.loads(cfg_file.read_text())
@@ -131,7 +140,7 @@ def reuse_lines(src, cfg: EvalConfig, ids: set[str]) -> list[dict]:
     src = Path(src)
     if not (src / "config.json").exists():
         raise UserError(f"--reuse {src}: no config.json (not an escape evaluate folder)")
-    have, want = json.loads((src / "config.json").read_text()), dataclasses.asdict(cfg)
+    have, want = json.loads((src / "config.json").read_text()), folder_identity(cfg)
     diff = sorted(k for k in set(want) | set(have) if k != "episodes"
                   and want.get(k) != have.get(k))
     if diff:
@@ -198,11 +207,15 @@ def checkpoint_name(cfg: EvalConfig) -> str | None:
     return read_meta(folder).get("name", folder.name)
 
 
-def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool) -> int:
+def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool,
+            identity: dict | None = None) -> int:
+    """Summary and metric lines of `lines`, run with `identity` (default: today's)."""
+    identity = identity or folder_identity(cfg)
     summary = E.summarise(lines)
     summary["config"] = dataclasses.asdict(cfg)
-    summary["checkpoint"] = checkpoint_name(cfg)
-    summary["policy"] = REVISION
+    summary["checkpoint"] = identity.get("checkpoint", checkpoint_name(cfg))
+    if identity.get("policy_revision"):  # folders before 2026-12-24 did not record it
+        summary["policy"] = identity["policy_revision"]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     flags = [f for f, on in (("ORACLE perception", cfg.perception == "oracle"),
                              ("GT masks", cfg.perception == "gt-masks"),
@@ -250,7 +263,9 @@ def merge(out, as_json: bool = False) -> int:
     cfg_file = out / "config.json"
     if not cfg_file.exists():
         raise FileNotFoundError(f"{out}: no config.json (not an escape evaluate folder)")
-    cfg = EvalConfig(**json.loads(cfg_file.read_text()))
+    identity = json.loads(cfg_file.read_text())
+    names = {f.name for f in dataclasses.fields(EvalConfig)}
+    cfg = EvalConfig(**{k: v for k, v in identity.items() if k in names})
     files = sorted(out.glob("episodes.shard-*-of-*.jsonl"))
     if not files:
         raise UserError(f"{out}: no shard files (episodes.shard-I-of-N.jsonl) to merge")
@@ -273,4 +288,4 @@ def merge(out, as_json: bool = False) -> int:
     order = {s.id: k for k, s in enumerate(specs)}
     lines.sort(key=lambda l: order.get(l["id"], 0))
     (out / "episodes.jsonl").write_text("".join(json.dumps(l) + "\n" for l in lines))
-    return _report(out, cfg, lines, as_json)
+    return _report(out, cfg, lines, as_json, identity)

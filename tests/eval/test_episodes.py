@@ -105,6 +105,7 @@ def test_shards_merge_to_the_whole_run(full, monkeypatch):
         assert ev.main(cfg, out, batch=2, shard=(i, 2), quiet=True) == 0
     assert ev.merge(out) == 0
     _same(ev.read_lines(out / "episodes.jsonl"), lines)
+    assert json.loads((out / "summary.json").read_text())["policy"] == ev.REVISION
 
 
 def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkeypatch):
@@ -128,6 +129,13 @@ def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkey
         err = capsys.readouterr().err.strip()
         assert msg in err and len(err.splitlines()) == 1, err
     assert len(ev.read_lines(root / "full" / "episodes.jsonl")) == 4     # left intact
+    old = root / "older"                 # the same configuration, an older policy revision
+    old.mkdir()
+    ident = json.loads((root / "full" / "config.json").read_text())
+    assert ident["policy_revision"] == ev.REVISION and ident["checkpoint"] is None
+    (old / "config.json").write_text(json.dumps({**ident, "policy_revision": "2000-01-01"}))
+    assert cli(on_data + ["--out", str(old), "--resume"]) == 2
+    assert "differs in policy_revision" in capsys.readouterr().err
     assert cli(["evaluate", "merge", str(tmp_path)]) == 2
     assert "no config.json" in capsys.readouterr().err
 
