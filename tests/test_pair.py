@@ -1,20 +1,15 @@
 """experiments/pair.py: two runs compared episode by episode, with the exact sign test."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests import scripts
 
 
 @pytest.fixture(scope="module")
 def pair():
-    spec = importlib.util.spec_from_file_location("pair", ROOT / "experiments" / "pair.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return scripts.load("pair")
 
 
 def _line(i, success, gc, actions):

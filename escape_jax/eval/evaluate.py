@@ -213,7 +213,8 @@ def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool,
     identity = identity or folder_identity(cfg)
     summary = E.summarise(lines)
     summary["config"] = dataclasses.asdict(cfg)
-    summary["checkpoint"] = identity.get("checkpoint", checkpoint_name(cfg))
+    summary["checkpoint"] = (identity["checkpoint"] if "checkpoint" in identity
+                             else checkpoint_name(cfg))
     if identity.get("policy_revision"):  # folders before 2026-12-24 did not record it
         summary["policy"] = identity["policy_revision"]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
