@@ -25,7 +25,7 @@ from flax import struct
 
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import (EpisodicSpatialMemory, camera_distance, cell_geometry,
-                                  cell_projection, normalise_frame)
+                                  cell_projection, lift_probes, normalise_frame)
 from escape_jax.model.heads import upsample
 from escape_jax.model.lift import evidence_channels
 
@@ -130,10 +130,12 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
         geometry = cell_geometry(cfg, pose, memory.origin)
     prev = memory.features.reshape(g * g, cfg.embed_dim)
     prev_evidence = None if memory.evidence is None else memory.evidence.reshape(g * g, -1)
+    lift = (lift_probes(cfg, pose, memory.origin)
+            if cfg.lift and (cfg.lift_heights or cfg.lift_columns > 1) else None)
     rngs = None if rng is None else {"dropout": rng}
     mem, logits, feat2d, hit, depth, evidence = EpisodicSpatialMemory(cfg).apply(
-        params, x, uv, valid, prev, dist, rng is None, *geometry, prev_evidence, rngs=rngs,
-        method=EpisodicSpatialMemory.step)
+        params, x, uv, valid, prev, dist, rng is None, *geometry, prev_evidence, lift,
+        rngs=rngs, method=EpisodicSpatialMemory.step)
     new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1,
                          evidence=None if evidence is None else evidence.reshape(g, g, -1))
     out = MappingOutputs(map_logits=logits.reshape(g, g, -1), feat2d=feat2d,

@@ -96,6 +96,18 @@ class MappingConfig:
                                    # image within the depth the bins reach, nearest first (at
                                    # most 1,000 of 0.25 m for any pose of the shipped camera,
                                    # tests/model/test_lift.py; so exact); 0 = every cell
+    lift_heights: int = 0          # > 0: the lift's probes are this many heights over the
+                                   # pillar span (and the floor point) instead of OME's n_ref
+                                   # anchors: 4 anchors 0.625 m apart step over a small
+                                   # object on a counter, 20 (0.125 m) do not
+    lift_columns: int = 1          # the lift's probes on columns x columns pillars per cell
+                                   # (2: at quarter-cell offsets) instead of its centre alone
+    lift_winner: bool = False      # a pixel evidences only its likeliest class (FILM's argmax)
+                                   # instead of every class by its own sigmoid: noise of
+                                   # small classes then no longer piles up in the running max
+    lift_winner_margin: float = 0.0  # with lift_winner: also the classes whose logit is within
+                                   # this much of the likeliest one's (a class the 2D head
+                                   # often ranks second stays evidenced)
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -131,6 +143,14 @@ class MappingConfig:
                             "static_queries)")
         if self.lift_slots < 0:
             raise UserError(f"lift_slots must be >= 0 (0: every cell), got {self.lift_slots}")
+        if self.lift_winner_margin < 0:
+            raise UserError(f"lift_winner_margin must be >= 0 (logits), got "
+                            f"{self.lift_winner_margin}")
+        if self.lift_columns < 1:
+            raise UserError(f"lift_columns must be >= 1, got {self.lift_columns}")
+        if self.lift_heights < 0:
+            raise UserError(f"lift_heights must be >= 0 (0: OME's anchors), got "
+                            f"{self.lift_heights}")
         if self.lift_width < 0:
             raise UserError(f"lift_width must be >= 0 metres, got {self.lift_width}")
         if self.depth_evidence and not self.ome_geometry:

@@ -72,6 +72,23 @@ def cell_geometry(cfg: MappingConfig, pose, origin):
     return jnp.concatenate([cell, anchors.reshape(anchors.shape[0], -1)], -1), uv, depth
 
 
+def lift_probes(cfg: MappingConfig, pose, origin):
+    """(probe_uv f32[N, P, 2], probe_depth f32[N, P]): the lift's own probes with
+    `lift_heights` H (else OME's n_ref heights) over the pillar span and the floor point, on
+    `lift_columns`^2 columns per cell (quarter-cell offsets for 2): P = columns^2 (H + 1)."""
+    proj = geometry.projection_matrix(pose[0], pose[1], pose[2], pose[3], cfg.image_size,
+                                      cfg.fov_deg, cfg.camera_height)
+    h, k = cfg.lift_heights or cfg.n_ref, cfg.lift_columns
+    heights = jnp.concatenate([geometry.pillar_heights(h, cfg.pillar_lo, cfg.pillar_hi),
+                               jnp.zeros(1)])
+    offs = ((jnp.arange(k) + 0.5) / k - 0.5) * cfg.cell
+    origin = jnp.asarray(origin, jnp.float32)
+    pts = jnp.concatenate([geometry.pillar_points(cfg.grid_size, cfg.cell,
+                                                  origin + jnp.stack([dx, dz]), heights)
+                           for dx in offs for dz in offs], axis=2).reshape(-1, k * k * (h + 1), 3)
+    return geometry.project(pts, proj, cfg.image_size)[0], geometry.point_depth(pts, proj)
+
+
 def camera_distance(cfg: MappingConfig, pose, origin):
     """f32[N]: horizontal distance from the camera to every cell centre."""
     xz = geometry.grid_centres(cfg.grid_size, cfg.cell, origin).reshape(-1, 2)
@@ -112,13 +129,14 @@ class EpisodicSpatialMemory(nn.Module):
         return jnp.broadcast_to(self.queries, (self.cfg.num_cells, self.cfg.embed_dim))
 
     def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True, geo=None,
-             probe_uv=None, probe_depth=None, prev_evidence=None):
+             probe_uv=None, probe_depth=None, prev_evidence=None, lift_probe=None):
         """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C];
         dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo, probe_uv
         and probe_depth from `cell_geometry` (needed with `ome_geometry` / `depth_weighting`
         / `depth_evidence` / `lift`; the evidence and the floor point's in-view flag join
         the geometry here); prev_evidence f32[N, E] the lifted evidence so far (`lift`; E from
-        `lift.evidence_channels`).
+        `lift.evidence_channels`); lift_probe from `lift_probes` (with `lift_heights` or
+        `lift_columns`; None: the lift reads cell_geometry's probes).
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N],
         depth logits f32[h, w, bins] or None without a depth head, evidence f32[N, E] or
@@ -142,8 +160,11 @@ class EpisodicSpatialMemory(nn.Module):
             geo = jnp.concatenate([geo, shares[..., :2].reshape(shares.shape[0], -1),
                                    floor_seen[:, None].astype(geo.dtype)], -1)
         if cfg.lift:
-            evidence = self._lift(feat2d, depth, probe_uv, probe_depth, dist, shares,
-                                  prev_evidence)
+            if lift_probe is None:
+                evidence = self._lift(feat2d, depth, probe_uv, probe_depth, dist, shares,
+                                      prev_evidence)
+            else:
+                evidence = self._lift(feat2d, depth, *lift_probe, dist, None, prev_evidence)
         mem = self.encoder(self.initial_memory(), prev, levels, uv, hit, sel, deterministic,
                            geo if cfg.ome_geometry else None, anchor_w)
         logits = self.map_head(mem)

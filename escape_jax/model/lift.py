@@ -11,6 +11,13 @@ evidenced in a cell as strongly as its best probe shows it there:
 
     e[n, c] = max_a  at[n, a] * sigmoid(class_logit[pixel(n, a), c])
 
+With `lift_heights` the probes are a denser pillar of their own (OME's 4 anchors, 0.625 m
+apart, step over a small object on a counter); with `lift_winner` a pixel's sigmoid counts
+only for its likeliest class (FILM's argmax), so the noise of 87 independent sigmoids does
+not pile up in the running maximum. On 6 dev_unseen trajectories, the best per-class cut of
+E scores a mean IoU of 0.095 with neither, 0.184 with the winner alone and 0.206 with both
+(20 heights; `benchmarks/lift_evidence.py`, 2026-12-24).
+
 The memory keeps the running maximum E_t = max(E_{t-1}, e_t) (the map label is cumulative in
 the same way; with `lift_mean`, the mean of e over the frames that saw the cell) and the map
 head adds a per-class affine reading of E plus a zero-initialised class-mixing term (Floor
@@ -34,7 +41,11 @@ LIFT_GAIN = 8.0      # the readout's initial per-class gain on the evidence
 def cell_evidence(class_logits, at, probe_uv, cfg: MappingConfig) -> jax.Array:
     """f32[N, K]: `e` above. class_logits f32[h, w, K]; at f32[N, P] the share of each probe's
     pixel at the probe's depth (0 off the image); probe_uv f32[N, P, 2]."""
-    prob = sample_at(jax.nn.sigmoid(class_logits), probe_uv, cfg.dense_sampling)  # N, P, K
+    prob = jax.nn.sigmoid(class_logits)
+    if cfg.lift_winner:            # FILM's argmax: a pixel evidences only its likeliest class
+        top = jnp.max(class_logits, -1, keepdims=True) - cfg.lift_winner_margin
+        prob = prob * (class_logits >= top)
+    prob = sample_at(prob, probe_uv, cfg.dense_sampling)                            # N, P, K
     return jnp.max(at[..., None] * prob, axis=1)
 
 

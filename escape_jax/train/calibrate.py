@@ -159,9 +159,11 @@ def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.
     """Fit the readout of the exported folder `src` on the first `trajectories` trajectories
     of `data`, once per BCE positive weight (with `iou_cut`, each fit also with every class's
     bias moved to the cut of best IoU on the fitted rows), keep the fit with the best map
-    mIoU on the next `holdout` trajectories (training data, never an evaluation split), and
-    export the result to `out` (its meta records the calibration, and `name`, the label run
-    summaries give the checkpoint). Returns the fit's figures."""
+    mIoU on the next `holdout` trajectories (training data, never an evaluation split), or
+    the readout it started from where none beats it (a readout fitted for other evidence,
+    e.g. before `lift_winner`, can), and export the result to `out` (its meta records the
+    calibration, and `name`, the label run summaries give the checkpoint). Returns the
+    fit's figures."""
     from escape_jax.eval.run_perception import load_perception, perception_config
 
     if not perception_config(src)[1].lift:        # from the meta alone, before any parameter
@@ -181,13 +183,16 @@ def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.
             fits.append({"pos_weight": float(pw), "bias": cut, "loss_before": before,
                          "loss_after": after, "holdout_miou": readout_miou(*held, gain, bias),
                          "fit": (gain, bias)})
-    best = max(fits, key=lambda f: f["holdout_miou"])
+    start = {"pos_weight": None, "bias": "start", "loss_before": None, "loss_after": None,
+             "holdout_miou": readout_miou(*held, r["gain"], r["bias"]),
+             "fit": (np.asarray(r["gain"]), np.asarray(r["bias"]))}
+    best = max([start, *fits], key=lambda f: f["holdout_miou"])   # never worse than the start
     gain, bias = best["fit"]
     new = jax.tree_util.tree_map(lambda x: x, params)
     new["params"]["lift_readout"] = {**r, "gain": jnp.asarray(gain), "bias": jnp.asarray(bias)}
     info = {"from": str(src), "data": str(data), "trajectories": trajectories,
             "holdout": holdout, "rows": int(rows[2].shape[0]),
-            "holdout_miou_before": readout_miou(*held, r["gain"], r["bias"]),
+            "holdout_miou_before": start["holdout_miou"],
             "fits": [{k: v for k, v in f.items() if k != "fit"} for f in fits],
             **{k: v for k, v in best.items() if k != "fit"}}
     meta = {**meta, "calibration": info, **({"name": name} if name else {})}
@@ -222,8 +227,9 @@ def main(argv=None) -> int:
         print(f"pos_weight {f['pos_weight']:g}, {f['bias']} bias: weighted BCE "
               f"{f['loss_before']:.4f} -> {f['loss_after']:.4f}, held-out map mIoU "
               f"{f['holdout_miou']:.4f}")
-    print(f"calibrated {a.src} -> {a.out} (pos_weight {info['pos_weight']:g}, {info['bias']} "
-          f"bias; held-out map "
+    pick = ("the readout it started from" if info["bias"] == "start"
+            else f"pos_weight {info['pos_weight']:g}, {info['bias']} bias")
+    print(f"calibrated {a.src} -> {a.out} ({pick}; held-out map "
           f"mIoU {info['holdout_miou_before']:.4f} -> {info['holdout_miou']:.4f}, "
           f"{info['rows']} cells fitted)")
     return 0

@@ -5,6 +5,12 @@
 writes `escape_jax/data/checkpoints/{perception_cpu,monitor_cpu}/` with a `meta.json` that
 records the configs, the data and the step, which is what `escape eval perception` loads;
 `--out DIR` (one run) writes DIR instead, e.g. a stage to fine-tune from.
+
+    python -m escape_jax.train.export --switch SRC --out OUT --map-set lift_winner=true [--name N]
+
+copies the exported perception folder SRC to OUT with mapping switches changed that change no
+parameter (how the lift reads the frame, for instance); a switch that would add, drop or
+reshape a parameter is refused, and the meta records what was switched, from what.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from pathlib import Path
 
 import orbax.checkpoint as ocp
 
+from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.train.checkpoint import SHIPPED, CheckpointError, export_params
 from escape_jax.train.config import MonitorTrainConfig, PerceptionTrainConfig
@@ -51,11 +58,56 @@ def export(workdir: str | Path, out: str | Path | None = None) -> Path:
     raise CheckpointError(f"{workdir}: unknown run kind {meta['kind']!r}")
 
 
+def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None) -> Path:
+    """Write `out`: the exported perception folder `src` with the mapping switches `sets`
+    (field -> value), the parameters bit for bit; refused where the parameters' shapes would
+    change (the switch then needs training, not a copy)."""
+    import jax
+
+    from escape_jax import mapping
+    from escape_jax.train.checkpoint import load_params, read_meta, save_params
+
+    if Path(out).resolve() == Path(src).resolve():
+        raise CheckpointError("--out must differ from the source folder (it is replaced whole)")
+    meta = read_meta(src)
+    if meta.get("kind") != "perception":
+        raise CheckpointError(f"{src}: not an exported perception checkpoint")
+    old = MappingConfig(**meta["mapping"])
+    new = dataclasses.replace(old, **sets)
+    shapes = [[(k, v.shape) for k, v in jax.tree_util.tree_flatten_with_path(
+        jax.eval_shape(lambda c=c: mapping.init_params(0, c)))[0]] for c in (old, new)]
+    if shapes[0] != shapes[1]:
+        raise CheckpointError(f"{src}: {sorted(sets)} would change the parameters; a switch "
+                              "copied onto an export must leave them as they are")
+    params, _ = load_params(src, mapping.init_params(0, old))
+    record = {"from": meta.get("name", str(src)), "set": sets}
+    meta = {**meta, "mapping": dataclasses.asdict(new),
+            "switches": [*meta.get("switches", []), record], **({"name": name} if name else {})}
+    return save_params(out, params, meta, int(meta.get("step", 0)))
+
+
 def main(argv=None) -> int:
+    from escape_jax.config import parse_overrides
+
     ap = argparse.ArgumentParser(prog="python -m escape_jax.train.export")
-    ap.add_argument("workdirs", nargs="+", help="training workdirs to export")
+    ap.add_argument("workdirs", nargs="*", help="training workdirs to export")
     ap.add_argument("--out", default=None, help="destination folder (one workdir only)")
+    ap.add_argument("--switch", metavar="SRC", default=None,
+                    help="an exported perception folder to copy to --out with --map-set switches")
+    ap.add_argument("--map-set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--name", default=None, help="with --switch: the copy's label in run summaries")
     a = ap.parse_args(argv)
+    if a.switch:
+        if a.workdirs or not a.out or not a.map_set:
+            ap.error("--switch SRC takes --out and at least one --map-set, and no workdirs")
+        try:
+            out = switch(a.switch, a.out, parse_overrides(MappingConfig, a.map_set), a.name)
+        except UserError as e:
+            raise SystemExit(f"error: {e}") from None
+        print(f"switched {a.switch} -> {out}")
+        return 0
+    if not a.workdirs:
+        ap.error("give training workdirs to export (or --switch SRC)")
     if a.out and len(a.workdirs) != 1:
         ap.error("--out takes exactly one workdir")
     for w in a.workdirs:

@@ -242,7 +242,8 @@ def init_state(mcfg: MappingConfig, tcfg: PerceptionTrainConfig, tx) -> TrainSta
 FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
              "ome_anchor_prior", "ome_geometry", "depth_bins", "depth_max",
              "depth_weighting", "depth_evidence", "lift", "fine_masks", "lift_width",
-             "lift_mean", "lift_slots")
+             "lift_mean", "lift_slots", "lift_heights", "lift_columns", "lift_winner",
+             "lift_winner_margin")
 
 
 def _start_from(folder: str, mcfg: MappingConfig, fresh):

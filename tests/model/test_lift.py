@@ -12,7 +12,7 @@ import pytest
 from escape_jax import mapping
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.esm import cell_geometry
+from escape_jax.model.esm import cell_geometry, lift_probes
 from escape_jax.model.deform_attn import sample_at
 from escape_jax.model.lift import accumulate, cell_evidence, evidence_channels, reachable
 
@@ -33,6 +33,52 @@ def test_probes_read_the_class_under_them_scaled_by_the_depth_share():
     assert e[1].max() < 1e-4                            # no share on the image, nothing off it
     off = np.asarray(sample_at(jnp.ones((4, 4, 1)), uv))[1, 1]
     assert off == 0.0
+
+
+def test_a_winning_class_alone_is_evidenced_with_lift_winner():
+    """A pixel sure of class 2 (logit 20) and nearly sure of class 5 (logit 10): by their
+    sigmoids both are evidenced; with `lift_winner` (FILM's argmax) class 2 alone, and with a
+    margin of 15 logits both again (class 0, at -20, still not)."""
+    logits = jnp.full((4, 4, 8), -20.0).at[..., 2].set(20.0).at[..., 5].set(10.0)
+    uv, at = jnp.full((1, 1, 2), 0.5), jnp.ones((1, 1))
+    both = np.asarray(cell_evidence(logits, at, uv, CFG))[0]
+    one = np.asarray(cell_evidence(logits, at, uv, dataclasses.replace(CFG, lift_winner=True)))[0]
+    np.testing.assert_allclose(both[[2, 5]], [1.0, 1.0], atol=1e-4)
+    np.testing.assert_allclose(one[[2, 5]], [1.0, 0.0], atol=1e-4)
+    near = cell_evidence(logits, at, uv, dataclasses.replace(CFG, lift_winner=True,
+                                                             lift_winner_margin=15.0))
+    np.testing.assert_allclose(np.asarray(near)[0, [2, 5, 0]], [1.0, 1.0, 0.0], atol=1e-4)
+    with pytest.raises(UserError, match="lift_winner_margin"):
+        dataclasses.replace(CFG, lift_winner_margin=-1.0)
+
+
+def test_lift_heights_and_columns_are_the_lifts_own_probes():
+    """With as many lift heights as OME's anchors the lift's probes are cell_geometry's (so
+    the evidence is the same); more heights give more probes; 2 x 2 columns read the cell at
+    quarter-cell offsets; bad counts are refused."""
+    pose, origin = jnp.array([0.3, -0.2, 40.0, 30.0]), jnp.zeros(2)
+    same = dataclasses.replace(CFG, lift_heights=CFG.n_ref)
+    _, uv, depth = cell_geometry(CFG, pose, origin)
+    luv, ldepth = lift_probes(same, pose, origin)
+    np.testing.assert_allclose(np.asarray(luv), np.asarray(uv), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(ldepth), np.asarray(depth), atol=1e-6)
+    assert lift_probes(dataclasses.replace(CFG, lift_heights=12), pose, origin)[0].shape[1] == 13
+    # 2 x 2 columns: the first column's probes are those of the cell moved by a quarter cell
+    cols = lift_probes(dataclasses.replace(same, lift_columns=2), pose, origin)[0]
+    q = -CFG.cell / 4
+    moved = lift_probes(same, pose, origin + jnp.array([q, q]))[0]
+    assert cols.shape[1] == 4 * (CFG.n_ref + 1)
+    np.testing.assert_allclose(np.asarray(cols[:, :CFG.n_ref + 1]), np.asarray(moved), atol=1e-6)
+    params = mapping.init_params(2, CFG)
+    obs = mapping.observation(_frame(4), 0.3, -0.2, 40.0, 30.0)
+    ev = [np.asarray(mapping.mapping_step(params, mapping.init_memory(params, c), obs)[0].evidence)
+          for c in (CFG, same)]
+    np.testing.assert_allclose(ev[1], ev[0], atol=1e-6)
+    assert ev[0].max() > 0.05
+    with pytest.raises(UserError, match="lift_heights"):
+        dataclasses.replace(CFG, lift_heights=-1)
+    with pytest.raises(UserError, match="lift_columns"):
+        dataclasses.replace(CFG, lift_columns=0)
 
 
 def _frame(seed):
@@ -102,13 +148,13 @@ def test_lift_mean_averages_over_the_frames_that_saw_the_cell():
     assert out.map_logits.shape == (16, 16, 87)
 
 
-@pytest.mark.parametrize("width", [0.0, 1.0])
-def test_reading_only_the_reachable_cells_is_exact(width):
+@pytest.mark.parametrize("switches", [dict(lift_heights=6, lift_winner=True),
+                                      dict(lift_width=1.0)])
+def test_reading_only_the_reachable_cells_is_exact(switches):
     """A 40 x 40 grid (1,600 cells) read through 400 slots gives the same evidence and map as
     every cell read, frame after frame; through 40 slots (fewer than the reachable cells) it
     does not."""
-    full = dataclasses.replace(CFG, grid_size=40, map_extent=10.0, lift_width=width,
-                               lift_slots=0)
+    full = dataclasses.replace(CFG, grid_size=40, map_extent=10.0, lift_slots=0, **switches)
     params = mapping.init_params(0, full)
     runs = {}
     for slots in (0, 400, 40):
@@ -130,12 +176,15 @@ def test_reading_only_the_reachable_cells_is_exact(width):
 def test_the_shipped_camera_reaches_fewer_cells_than_the_slots():
     """Every yaw (5 degrees apart) and horizon of the simulator (-30..60), at sub-cell
     offsets: the cells of 0.25 m whose probes can see evidence number at most ~1,000, under
-    the default `lift_slots` (the shipped model's camera, depth bins and 100 x 100 grid)."""
+    the default `lift_slots` (the shipped model's camera, depth bins and 100 x 100 grid); so
+    do those of 20 lift heights (`lift_heights`, every 6th of those poses: 21 probes a
+    cell make the full sweep cost a minute)."""
     import jax
 
     from escape_jax.config import SimConfig
 
-    cfg = MappingConfig.cpu(depth_bins=16, depth_max=8.0, fine_masks=True, lift=True)
+    cfg = MappingConfig.cpu(depth_bins=16, depth_max=8.0, fine_masks=True, lift=True,
+                            lift_heights=20)
     sim = SimConfig()
     margin = 0.5 / 16                                    # half a pixel of the 16 x 16 depth map
 
@@ -144,9 +193,15 @@ def test_the_shipped_camera_reaches_fewer_cells_than_the_slots():
         _, uv, depth = cell_geometry(cfg, pose, jnp.zeros(2))
         return jnp.sum(reachable(uv, depth, cfg, margin))
 
+    @jax.jit
+    def count_heights(pose):
+        return jnp.sum(reachable(*lift_probes(cfg, pose, jnp.zeros(2)), cfg, margin))
+
     rng = np.random.default_rng(0)
-    poses = [(*rng.uniform(-0.5, 0.5, 2), yaw, hor)
-             for hor in range(sim.horizon_min, sim.horizon_max + 1, 5)
-             for yaw in range(0, 360, 5)]
-    counts = np.asarray(jax.vmap(count)(jnp.asarray(poses, jnp.float32)))
+    poses = jnp.asarray([(*rng.uniform(-0.5, 0.5, 2), yaw, hor)
+                         for hor in range(sim.horizon_min, sim.horizon_max + 1, 5)
+                         for yaw in range(0, 360, 5)], jnp.float32)
+    counts = np.asarray(jax.vmap(count)(poses))
     assert 900 < counts.max() <= 0.75 * cfg.lift_slots, counts.max()
+    heights = np.asarray(jax.lax.map(count_heights, poses[::6], batch_size=38))  # 20 degrees
+    assert 900 < heights.max() <= 0.75 * cfg.lift_slots, heights.max()

@@ -55,7 +55,8 @@ def test_calibrate_changes_only_the_readout_and_records_itself(toy_data, tmp_pat
     assert info["rows"] > 0 and all(f["loss_after"] < f["loss_before"] for f in info["fits"])
     assert [(f["pos_weight"], f["bias"]) for f in info["fits"]] == [
         (1.0, "bce"), (1.0, "iou"), (4.0, "bce"), (4.0, "iou")]
-    assert info["holdout_miou"] == max(f["holdout_miou"] for f in info["fits"])
+    assert info["holdout_miou"] == max(f["holdout_miou"] for f in info["fits"]) > \
+        info["holdout_miou_before"]                # a fit beats the untrained readout here
     new, _, new_meta = load_perception(tmp_path / "cal")
     assert new_meta["calibration"]["pos_weight"] == info["pos_weight"]
     assert read_meta(tmp_path / "cal")["step"] == 3
@@ -64,6 +65,24 @@ def test_calibrate_changes_only_the_readout_and_records_itself(toy_data, tmp_pat
         changed = not np.array_equal(np.asarray(a), np.asarray(b))
         assert changed == (name in ("['params']['lift_readout']['bias']",
                                     "['params']['lift_readout']['gain']")), name
+
+
+def test_calibrate_keeps_the_start_when_no_fit_beats_it(toy_data, tmp_path):
+    """A start that predicts every class everywhere (bias +10) has a held-out mIoU above 0; a
+    positive weight of 1e-3 fits a readout that predicts nothing (0): the readout the
+    checkpoint came with stays, unchanged to the bit."""
+    params = mapping.init_params(0, LIFT)
+    r = params["params"]["lift_readout"]
+    params["params"]["lift_readout"] = {**r, "bias": r["bias"] + 10.0}
+    src = save_params(tmp_path / "src", params, {"kind": "perception",
+                                                 "mapping": dataclasses.asdict(LIFT)}, 0)
+    info = calibrate(src, toy_data, tmp_path / "cal", trajectories=1, holdout=1,
+                     pos_weights=(1e-3,), quiet=True)
+    assert info["fits"][0]["holdout_miou"] < info["holdout_miou_before"]
+    assert info["bias"] == "start" and info["holdout_miou"] == info["holdout_miou_before"]
+    new = load_perception(tmp_path / "cal")[0]
+    for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(new)):
+        np.testing.assert_array_equal(np.asarray(b), np.asarray(a))
 
 
 def test_calibrate_refuses_a_checkpoint_without_lift(toy_data, tmp_path):

@@ -1,5 +1,10 @@
-"""Data parallelism equals one device: over 2 forced host devices in one process, and over 2
-processes (one CPU device each, `jax.distributed` with gloo collectives)."""
+"""Data parallelism equals one device: over 2 processes (one CPU device each, `jax.distributed`
+with gloo collectives), the path `escape train perception` takes on several hosts. The same
+sharded step over 2 forced host devices in one process was tested here too until 2026-12-24;
+it compiled the same program a third time (~45 s of the suite's 15 minutes) for no path of
+its own. Both sides train the tiny preset without OME and MRU: what is tested is
+the sharding of the batch and the gradient's all-reduce, which no layer changes, and the
+smaller program compiles in half the time."""
 
 import json
 import os
@@ -14,20 +19,18 @@ import pytest
 
 ROOT = str(Path(__file__).resolve().parents[2])
 
-DEVICES = textwrap.dedent("""
+ONE = textwrap.dedent("""
     import json, sys
     import jax, numpy as np
+    from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import PerceptionTrainConfig
     from escape_jax.train.perception import train
     root, data = sys.argv[1], sys.argv[2]
-    assert jax.device_count() == 2, jax.devices()
-    cfg = PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2)
-    one = train(cfg, data, root + "/one", num_devices=1, quiet=True)
-    two = train(cfg, data, root + "/two", num_devices=2, quiet=True)
-    for name, st in (("one", one), ("two", two)):
-        np.savez(f"{root}/{name}.npz", *[np.asarray(x) for x in jax.tree.leaves(st.params)])
-    rows = [json.loads(open(root + f"/{k}/metrics.jsonl").read().splitlines()[-1]) for k in ("one", "two")]
-    print(json.dumps({"loss_one": rows[0]["loss"], "loss_two": rows[1]["loss"]}))
+    st = train(PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2), data, root + "/one",
+               num_devices=1, quiet=True, mcfg=MappingConfig.tiny(use_ome=False, use_mru=False))
+    np.savez(f"{root}/one.npz", *[np.asarray(x) for x in jax.tree.leaves(st.params)])
+    row = json.loads(open(root + "/one/metrics.jsonl").read().splitlines()[-1])
+    print(json.dumps({"loss_one": row["loss"]}))
 """)
 
 PROCESSES = textwrap.dedent("""
@@ -38,11 +41,12 @@ PROCESSES = textwrap.dedent("""
     jax.distributed.initialize(coordinator_address="127.0.0.1:" + port, num_processes=n,
                                process_id=pid)
     import numpy as np
+    from escape_jax.model.config import MappingConfig
     from escape_jax.train.config import PerceptionTrainConfig
     from escape_jax.train.perception import train
     assert jax.process_count() == n and jax.device_count() == n, jax.devices()
     st = train(PerceptionTrainConfig.tiny(steps=2, checkpoint_every=2), data, f"{root}/run",
-               quiet=True)
+               quiet=True, mcfg=MappingConfig.tiny(use_ome=False, use_mru=False))
     np.savez(f"{root}/process_{pid}.npz",
              *[np.asarray(x.addressable_data(0)) for x in jax.tree.leaves(st.params)])
     rows = open(f"{root}/run/metrics.jsonl").read().splitlines() if pid == 0 else []
@@ -52,11 +56,14 @@ PROCESSES = textwrap.dedent("""
 
 
 @pytest.fixture(scope="module")
-def one_and_two_devices(tmp_path_factory, toy_data):
-    """The tiny preset trained 2 steps on one and on two forced host devices, in one process."""
+def one_device(tmp_path_factory, toy_data):
+    """The tiny preset trained 2 steps on one device, in a process of its own. Both sides train the tiny preset without OME and MRU: what is tested is
+the sharding of the batch and the gradient's all-reduce, which no layer changes, and the
+smaller program compiles in half the time."""
     root = tmp_path_factory.mktemp("sharding")
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", PYTHONPATH=ROOT)
-    out = subprocess.run([sys.executable, "-c", DEVICES, str(root), str(toy_data)], env=env,
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    env.pop("XLA_FLAGS", None)
+    out = subprocess.run([sys.executable, "-c", ONE, str(root), str(toy_data)], env=env,
                          capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1]), root
@@ -75,14 +82,8 @@ def _assert_same_params(got, want):
         np.testing.assert_allclose(g, w, rtol=0, atol=1e-5, err_msg=f"leaf {i}")
 
 
-def test_two_devices_match_one(one_and_two_devices):
-    res, root = one_and_two_devices
-    assert abs(res["loss_one"] - res["loss_two"]) <= 1e-5 * max(1.0, abs(res["loss_one"]))
-    _assert_same_params(_leaves(root / "two.npz"), _leaves(root / "one.npz"))
-
-
-def test_two_processes_match_one_device(tmp_path, one_and_two_devices, toy_data):
-    (one, root), n = one_and_two_devices, 2
+def test_two_processes_match_one_device(tmp_path, one_device, toy_data):
+    (one, root), n = one_device, 2
     env = dict(os.environ, PYTHONPATH=ROOT)
     env.pop("XLA_FLAGS", None)
     with socket.socket() as s:

@@ -1,0 +1,49 @@
+"""Switches copied onto an export (`python -m escape_jax.train.export --switch`): the
+parameters stay bit for bit, the meta records the switch, and a switch that would change the
+parameters is refused."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from escape_jax import mapping
+from escape_jax.model.config import MappingConfig
+from escape_jax.train.checkpoint import CheckpointError, read_meta, save_params
+from escape_jax.train.export import main, switch
+from escape_jax.eval.run_perception import load_perception
+
+LIFT = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
+
+
+@pytest.fixture(scope="module")
+def src(tmp_path_factory):
+    params = mapping.init_params(0, LIFT)
+    meta = {"kind": "perception", "mapping": dataclasses.asdict(LIFT), "name": "tiny lift"}
+    return save_params(tmp_path_factory.mktemp("export") / "src", params, meta, 7), params
+
+
+def test_a_read_switch_keeps_every_parameter_and_is_recorded(src, tmp_path):
+    folder, params = src
+    out = switch(folder, tmp_path / "out", {"lift_heights": 6, "lift_winner": True}, "tiny h6")
+    new, mcfg, meta = load_perception(out)
+    assert (mcfg.lift_heights, mcfg.lift_winner) == (6, True)
+    assert meta["name"] == "tiny h6" and read_meta(out)["step"] == 7
+    assert meta["switches"] == [{"from": "tiny lift", "set": {"lift_heights": 6,
+                                                              "lift_winner": True}}]
+    for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(new)):
+        np.testing.assert_array_equal(np.asarray(b), np.asarray(a))
+
+
+def test_a_switch_that_changes_the_parameters_is_refused(src, tmp_path, capsys):
+    folder, _ = src
+    with pytest.raises(CheckpointError, match="would change the parameters"):
+        switch(folder, tmp_path / "out", {"fine_masks": True})
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(SystemExit, match="unknown config key 'lift_height'"):
+        main(["--switch", str(folder), "--out", str(tmp_path / "out"),
+              "--map-set", "lift_height=6"])
+    with pytest.raises(SystemExit):
+        main(["--switch", str(folder), "--out", str(tmp_path / "out")])   # no --map-set
+    assert "at least one --map-set" in capsys.readouterr().err
