@@ -54,6 +54,9 @@ def load(paths) -> list[dict]:
         c = s["config"]
         base = row_name(c)
         tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
+        if c.get("monitor_dir"):                           # a monitor other than the shipped
+            m = Path(c["monitor_dir"])
+            tag += f" [monitor {m.parent.name if m.name == 'export' else m.name}]"
         if c["perception"] != "expert" and s.get("policy") != REVISION:  # an older policy
             tag += (f" [policy of {s['policy']}]" if "policy" in s
                     else f" [policy before {REVISION}]")

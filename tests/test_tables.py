@@ -54,6 +54,11 @@ def test_agent_rows_name_the_checkpoint_and_an_older_policy(tables, tmp_path):
                    "policy": {"target_threshold": 0.1, "sway_after": 2}},   # 2: the default
         "checkpoint": "lift", "policy": tables.REVISION}])])
     assert rows[-1]["name"] == "escape (lift) [target_threshold=0.1]"
+    mon = tables.load([_write(tmp_path / "mon.json", [{
+        "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
+                   "perception": "escape", "aep": True, "monitor_dir": "runs/mon_b/export"},
+        "checkpoint": "lift", "policy": tables.REVISION}])])
+    assert mon[0]["name"] == "escape (lift) [monitor mon_b]"          # not the shipped monitor
     rows = rows[:-1]
     assert sorted(r["name"] for r in rows) == [
         "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]", "expert",
