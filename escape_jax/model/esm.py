@@ -51,14 +51,7 @@ def cell_geometry(cfg: MappingConfig, pose, origin):
     last, the cell centre on the floor, where the depth evidence is read: the floor lies
     below every anchor).
     """
-    proj = geometry.projection_matrix(pose[0], pose[1], pose[2], pose[3], cfg.image_size,
-                                      cfg.fov_deg, cfg.camera_height)
-    heights = jnp.concatenate([geometry.pillar_heights(cfg.n_ref, cfg.pillar_lo, cfg.pillar_hi),
-                               jnp.zeros(1)])
-    pts = geometry.pillar_points(cfg.grid_size, cfg.cell, origin, heights).reshape(
-        -1, cfg.n_ref + 1, 3)
-    uv, valid = geometry.project(pts, proj, cfg.image_size)
-    depth = geometry.point_depth(pts, proj)
+    uv, valid, depth = _probes(cfg, pose, origin, cfg.n_ref, 1)
     rel = geometry.grid_centres(cfg.grid_size, cfg.cell, origin).reshape(-1, 2) - pose[:2]
     yaw = jnp.deg2rad(pose[2])
     fwd = rel[:, 0] * jnp.sin(yaw) + rel[:, 1] * jnp.cos(yaw)
@@ -72,21 +65,29 @@ def cell_geometry(cfg: MappingConfig, pose, origin):
     return jnp.concatenate([cell, anchors.reshape(anchors.shape[0], -1)], -1), uv, depth
 
 
-def lift_probes(cfg: MappingConfig, pose, origin):
-    """(probe_uv f32[N, P, 2], probe_depth f32[N, P]): the lift's own probes with
-    `lift_heights` H (else OME's n_ref heights) over the pillar span and the floor point, on
-    `lift_columns`^2 columns per cell (quarter-cell offsets for 2): P = columns^2 (H + 1)."""
+def _probes(cfg: MappingConfig, pose, origin, n_heights: int, columns: int):
+    """(uv f32[N, P, 2], valid bool[N, P], depth f32[N, P]) of every cell's probes at
+    `n_heights` heights over the pillar span and, last, the floor point, on columns x columns
+    pillars per cell at equal sub-cell offsets (the centre alone for 1): P = columns^2 (H + 1)."""
     proj = geometry.projection_matrix(pose[0], pose[1], pose[2], pose[3], cfg.image_size,
                                       cfg.fov_deg, cfg.camera_height)
-    h, k = cfg.lift_heights or cfg.n_ref, cfg.lift_columns
-    heights = jnp.concatenate([geometry.pillar_heights(h, cfg.pillar_lo, cfg.pillar_hi),
+    heights = jnp.concatenate([geometry.pillar_heights(n_heights, cfg.pillar_lo, cfg.pillar_hi),
                                jnp.zeros(1)])
-    offs = ((jnp.arange(k) + 0.5) / k - 0.5) * cfg.cell
+    offs = ((jnp.arange(columns) + 0.5) / columns - 0.5) * cfg.cell
     origin = jnp.asarray(origin, jnp.float32)
     pts = jnp.concatenate([geometry.pillar_points(cfg.grid_size, cfg.cell,
                                                   origin + jnp.stack([dx, dz]), heights)
-                           for dx in offs for dz in offs], axis=2).reshape(-1, k * k * (h + 1), 3)
-    return geometry.project(pts, proj, cfg.image_size)[0], geometry.point_depth(pts, proj)
+                           for dx in offs for dz in offs], axis=2)
+    pts = pts.reshape(-1, columns * columns * (n_heights + 1), 3)
+    uv, valid = geometry.project(pts, proj, cfg.image_size)
+    return uv, valid, geometry.point_depth(pts, proj)
+
+
+def lift_probes(cfg: MappingConfig, pose, origin):
+    """(probe_uv, probe_depth): the lift's own probes, `lift_heights` (else OME's n_ref)
+    heights and the floor point on `lift_columns`^2 pillars per cell (`_probes`)."""
+    uv, _, depth = _probes(cfg, pose, origin, cfg.lift_heights or cfg.n_ref, cfg.lift_columns)
+    return uv, depth
 
 
 def camera_distance(cfg: MappingConfig, pose, origin):
