@@ -23,6 +23,8 @@ import cv2
 import numpy as np
 
 from escape_jax.agent.policy import REVISION, PolicyConfig
+from escape_jax.eval.evaluate import run_name
+from escape_jax.train.checkpoint import SHIPPED, read_meta
 
 ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "film", "escape")
 FAILURES = ("language error", "object not found", "navigation collision",
@@ -47,6 +49,21 @@ def put_in_readme(path: Path, block: list[str]) -> None:
     path.write_text(head + BEGIN + "\n" + "\n".join(block) + "\n" + END + tail)
 
 
+# what summaries that name no monitor ran: the shipped folder, whose monitor (trained on the
+# stage-9 maps) has been the only one shipped so far; a newly shipped one gets a name
+LEGACY_MONITOR = "monitor_cpu"
+SHIPPED_MONITOR = read_meta(SHIPPED / "monitor_cpu").get("name", "monitor_cpu")
+
+
+def monitor_of(summary: dict) -> str:
+    """The monitor a row's agent read: the summary's record, else its --monitor-dir, else the
+    one shipped before summaries recorded it."""
+    if summary.get("monitor"):
+        return summary["monitor"]
+    folder = summary["config"].get("monitor_dir")
+    return run_name(Path(folder)) if folder else LEGACY_MONITOR
+
+
 def load(paths) -> list[dict]:
     rows = []
     for p in paths:
@@ -54,9 +71,8 @@ def load(paths) -> list[dict]:
         c = s["config"]
         base = row_name(c)
         tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
-        if c.get("monitor_dir"):                           # a monitor other than the shipped
-            m = Path(c["monitor_dir"])
-            tag += f" [monitor {m.parent.name if m.name == 'export' else m.name}]"
+        if c["perception"] not in ("oracle", "expert") and monitor_of(s) != SHIPPED_MONITOR:
+            tag += f" [monitor {monitor_of(s)}]"
         if c["perception"] != "expert" and s.get("policy") != REVISION:  # an older policy
             tag += (f" [policy of {s['policy']}]" if "policy" in s
                     else f" [policy before {REVISION}]")

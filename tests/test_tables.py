@@ -45,20 +45,28 @@ def test_agent_rows_name_the_checkpoint_and_an_older_policy(tables, tmp_path):
         summary("oracle", "oracle", policy=tables.REVISION),           # no checkpoint, no tag
         summary("old_oracle", "oracle"),                               # the oracle too
         summary("expert", "expert"),                                   # no policy at all
-        summary("now", "escape", checkpoint="lift", policy=tables.REVISION),
-        summary("old", "escape", checkpoint="stage 9"),                # before the revision
-        summary("dated", "film", checkpoint="film_cpu", policy="2026-01-01")])
+        summary("now", "escape", checkpoint="lift", policy=tables.REVISION,
+                monitor=tables.SHIPPED_MONITOR),                       # the shipped monitor
+        summary("old", "escape", checkpoint="stage 9",                 # before the revision
+                monitor=tables.SHIPPED_MONITOR),
+        summary("dated", "film", checkpoint="film_cpu", policy="2026-01-01",
+                monitor=tables.SHIPPED_MONITOR)])
     rows += tables.load([_write(tmp_path / "set.json", [{
         "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
                    "perception": "escape", "aep": True,
                    "policy": {"target_threshold": 0.1, "sway_after": 2}},   # 2: the default
-        "checkpoint": "lift", "policy": tables.REVISION}])])
+        "checkpoint": "lift", "policy": tables.REVISION, "monitor": tables.SHIPPED_MONITOR}])])
     assert rows[-1]["name"] == "escape (lift) [target_threshold=0.1]"
     mon = tables.load([_write(tmp_path / "mon.json", [{
         "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
                    "perception": "escape", "aep": True, "monitor_dir": "runs/mon_b/export"},
         "checkpoint": "lift", "policy": tables.REVISION}])])
     assert mon[0]["name"] == "escape (lift) [monitor mon_b]"          # not the shipped monitor
+    legacy = tables.load([_write(tmp_path / "legacy.json", [{     # before summaries named it
+        "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
+                   "perception": "gt-masks", "aep": True}, "policy": tables.REVISION}])])
+    assert legacy[0]["name"] == ("gt-masks" if tables.SHIPPED_MONITOR == tables.LEGACY_MONITOR
+                                 else f"gt-masks [monitor {tables.LEGACY_MONITOR}]")
     rows = rows[:-1]
     assert sorted(r["name"] for r in rows) == [
         "escape (lift)", f"escape (stage 9) [policy before {tables.REVISION}]", "expert",
@@ -72,7 +80,8 @@ def test_runs_on_several_seeds_make_one_mean_and_std_line(tables, tmp_path):
         return _write(tmp_path / f"{name}.json", [{
             "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
                        "perception": "escape", "aep": True, "seed": seed},
-            "checkpoint": checkpoint, "policy": tables.REVISION, "metrics": {"all": m}}])
+            "checkpoint": checkpoint, "policy": tables.REVISION, "metrics": {"all": m},
+            "monitor": tables.SHIPPED_MONITOR}])
 
     rows = tables.load([summary("a", 0, 0.1), summary("b", 1, 0.2), summary("c", 2, 0.3),
                         summary("lone", 0, 0.5, checkpoint="other")])

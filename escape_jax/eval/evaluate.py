@@ -109,7 +109,7 @@ def folder_identity(cfg: EvalConfig) -> dict:
     revision and the perception checkpoint read (the shipped one changes between releases).
     Resuming, reusing or merging lines of another identity would mix two agents."""
     return {**dataclasses.asdict(cfg), "policy_revision": REVISION,
-            "checkpoint": checkpoint_name(cfg)}
+            "checkpoint": checkpoint_name(cfg), "monitor": monitor_name(cfg)}
 
 
 def _prepare(out: Path, cfg: EvalConfig, shard, resume: bool) -> list[dict]:
@@ -207,6 +207,22 @@ def checkpoint_name(cfg: EvalConfig) -> str | None:
     return read_meta(folder).get("name", folder.name)
 
 
+def monitor_name(cfg: EvalConfig) -> str | None:
+    """The monitor checkpoint a learned source read (its meta's `name` or folder's name), so
+    that shipping another monitor to the same folder cannot be resumed into old lines."""
+    from escape_jax.train.checkpoint import SHIPPED, read_meta
+
+    if cfg.perception == "oracle":
+        return None
+    folder = Path(cfg.monitor_dir or SHIPPED / "monitor_cpu")
+    return read_meta(folder).get("name", run_name(folder))
+
+
+def run_name(folder: Path) -> str:
+    """A checkpoint folder's label: RUN for RUN/export (train.export's habit), else its name."""
+    return folder.parent.name if folder.name == "export" else folder.name
+
+
 def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool,
             identity: dict | None = None) -> int:
     """Summary and metric lines of `lines`, run with `identity` (default: today's)."""
@@ -215,6 +231,8 @@ def _report(out: Path, cfg: EvalConfig, lines: list[dict], as_json: bool,
     summary["config"] = dataclasses.asdict(cfg)
     summary["checkpoint"] = (identity["checkpoint"] if "checkpoint" in identity
                              else checkpoint_name(cfg))
+    if "monitor" in identity:            # folders before 2026-12-24 evening did not record it
+        summary["monitor"] = identity["monitor"]
     if identity.get("policy_revision"):  # folders before 2026-12-24 did not record it
         summary["policy"] = identity["policy_revision"]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

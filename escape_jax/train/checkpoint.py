@@ -95,12 +95,13 @@ def _diff(want: dict, got: dict, defaults: dict, prefix: str = "") -> list[str]:
 SHIPPED = Path(__file__).resolve().parent.parent / "data" / "checkpoints"
 
 
-def export_params(src_workdir: str | Path, dst: str | Path, like) -> Path:
-    """Copy the latest checkpoint's parameters (no optimiser state) to `dst` for shipping."""
+def export_params(src_workdir: str | Path, dst: str | Path, like, name: str | None = None) -> Path:
+    """Copy the latest checkpoint's parameters (no optimiser state) to `dst` for shipping;
+    `name` labels it in run summaries (default: the folder's name)."""
     ck = Checkpointer(src_workdir)
     state, meta, step = ck.restore_latest(like)
     ck.close()
-    return save_params(dst, state.params, meta, step)
+    return save_params(dst, state.params, {**meta, **({"name": name} if name else {})}, step)
 
 
 def save_params(dst: str | Path, params, meta: dict, step: int) -> Path:

@@ -39,7 +39,7 @@ def run_meta(workdir: str | Path) -> dict:
     return meta
 
 
-def export(workdir: str | Path, out: str | Path | None = None) -> Path:
+def export(workdir: str | Path, out: str | Path | None = None, name: str | None = None) -> Path:
     meta = run_meta(workdir)
     if meta["kind"] == "perception":
         from escape_jax.train.perception import compiled_step, init_state
@@ -48,13 +48,13 @@ def export(workdir: str | Path, out: str | Path | None = None) -> Path:
         tcfg = dataclasses.replace(PerceptionTrainConfig(**meta["train"]), init="")
         mcfg = MappingConfig(**meta["mapping"])
         like = init_state(mcfg, tcfg, compiled_step(mcfg, tcfg)[1])
-        return export_params(workdir, out or SHIPPED / f"perception_{tcfg.mapping}", like)
+        return export_params(workdir, out or SHIPPED / f"perception_{tcfg.mapping}", like, name)
     if meta["kind"] == "monitor":
         from escape_jax.train.monitor import compiled_monitor
 
         cfg = MonitorTrainConfig(**meta["train"])
         return export_params(workdir, out or SHIPPED / "monitor_cpu",
-                             compiled_monitor(cfg)[2](cfg.seed))
+                             compiled_monitor(cfg)[2](cfg.seed), name)
     raise CheckpointError(f"{workdir}: unknown run kind {meta['kind']!r}")
 
 
@@ -95,7 +95,8 @@ def main(argv=None) -> int:
     ap.add_argument("--switch", metavar="SRC", default=None,
                     help="an exported perception folder to copy to --out with --map-set switches")
     ap.add_argument("--map-set", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--name", default=None, help="with --switch: the copy's label in run summaries")
+    ap.add_argument("--name", default=None,
+                    help="the export's (or --switch copy's) label in run summaries")
     a = ap.parse_args(argv)
     if a.switch:
         if a.workdirs or not a.out or not a.map_set:
@@ -108,10 +109,10 @@ def main(argv=None) -> int:
         return 0
     if not a.workdirs:
         ap.error("give training workdirs to export (or --switch SRC)")
-    if a.out and len(a.workdirs) != 1:
-        ap.error("--out takes exactly one workdir")
+    if (a.out or a.name) and len(a.workdirs) != 1:
+        ap.error("--out and --name take exactly one workdir")
     for w in a.workdirs:
-        print(f"exported {w} -> {export(w, a.out)}")
+        print(f"exported {w} -> {export(w, a.out, a.name)}")
     return 0
 
 

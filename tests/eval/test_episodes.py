@@ -46,7 +46,7 @@ def _same(a, b):
 
 
 def test_every_episode_has_a_line_with_every_field(full):
-    root, _, lines = full
+    root, cfg, lines = full
     assert len(lines) == 4
     for line in lines:
         assert set(line) == FIELDS
@@ -61,13 +61,16 @@ def test_every_episode_has_a_line_with_every_field(full):
         l["failure"] == "object not found" and l["target_in_view"] for l in lines) / 4
     assert 0 <= summary["metrics"]["all"]["plwsr"] <= summary["metrics"]["all"]["sr"] + 1e-9
     assert summary["checkpoint"] is None                 # the oracle reads no checkpoint
-    from escape_jax.eval.evaluate import checkpoint_name
+    from escape_jax.eval.evaluate import checkpoint_name, folder_identity
     from escape_jax.train.checkpoint import SHIPPED, read_meta
     shipped = read_meta(SHIPPED / "perception_cpu")
     assert checkpoint_name(ev.EvalConfig(perception="escape")) == shipped.get(
         "name", "perception_cpu")
     assert checkpoint_name(ev.EvalConfig(perception="film")) == read_meta(
         SHIPPED / "film_cpu").get("name", "film_cpu")
+    assert folder_identity(cfg)["monitor"] is None       # nor a monitor
+    assert folder_identity(ev.EvalConfig(perception="escape"))["monitor"] == read_meta(
+        SHIPPED / "monitor_cpu").get("name", "monitor_cpu")
 
 
 def test_a_crashed_run_resumes_to_the_same_lines(full, monkeypatch):

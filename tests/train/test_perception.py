@@ -90,8 +90,8 @@ def test_export_and_load_params(runs, tmp_path):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     with pytest.raises(CheckpointError, match="no such checkpoint"):
         load_params(tmp_path / "nowhere", like.params)
-    again = export_params(root / "full", out, like)      # same step again: replaced whole
-    assert read_meta(again)["step"] == 4
+    again = export_params(root / "full", out, like, name="run 4")  # replaced whole, named
+    assert read_meta(again)["step"] == 4 and read_meta(again)["name"] == "run 4"
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("keep me")
     with pytest.raises(CheckpointError, match="not an exported checkpoint"):
