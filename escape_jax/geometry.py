@@ -138,6 +138,21 @@ def pillar_points(grid: int, cell: float, origin, heights: jax.Array) -> jax.Arr
     return jnp.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
 
 
+def pixel_points(depth: jax.Array, xz, yaw, horizon, fov_deg: float,
+                 camera_height: float) -> jax.Array:
+    """f32[S, S, 3] world points (x, height above floor, z) of every pixel of a square metric
+    z-depth image f32[S, S] seen from (x, z) `xz` at `yaw` / `horizon` degrees."""
+    size = depth.shape[0]
+    f = focal_length(size, fov_deg)
+    c = (jnp.arange(size, dtype=jnp.float32) + 0.5 - 0.5 * size) / f
+    cu, cv = jnp.meshgrid(c, c, indexing="xy")                      # [S, S]: u along columns
+    cam = jnp.stack([cu * depth, cv * depth, depth], -1)            # right, down, forward
+    axes = camera_axes(yaw, horizon)                                # rows: right, down, forward
+    xz = jnp.asarray(xz, jnp.float32)
+    pos = jnp.stack([xz[0], jnp.float32(camera_height), xz[1]])
+    return pos + jnp.einsum("hwk,kj->hwj", cam, axes)
+
+
 def cell_index(xz, grid: int, cell: float, origin) -> jax.Array:
     """i32[..., 2]: the memory cell (ix, iz) containing world (x, z) (may lie off the grid)."""
     rel = (jnp.asarray(xz, jnp.float32) - jnp.asarray(origin, jnp.float32)) / cell

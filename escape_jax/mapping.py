@@ -133,9 +133,10 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
     lift = (lift_probes(cfg, pose, memory.origin)
             if cfg.lift and (cfg.lift_heights or cfg.lift_columns > 1) else None)
     rngs = None if rng is None else {"dropout": rng}
+    camera = (pose, memory.origin) if cfg.lift and cfg.lift_splat else None
     mem, logits, feat2d, hit, depth, evidence = EpisodicSpatialMemory(cfg).apply(
         params, x, uv, valid, prev, dist, rng is None, *geometry, prev_evidence, lift,
-        rngs=rngs, method=EpisodicSpatialMemory.step)
+        camera, rngs=rngs, method=EpisodicSpatialMemory.step)
     new = memory.replace(features=mem.reshape(g, g, -1), t=memory.t + 1,
                          evidence=None if evidence is None else evidence.reshape(g, g, -1))
     out = MappingOutputs(map_logits=logits.reshape(g, g, -1), feat2d=feat2d,

@@ -108,6 +108,11 @@ class MappingConfig:
     lift_winner_margin: float = 0.0  # with lift_winner: also the classes whose logit is within
                                    # this much of the likeliest one's (a class the 2D head
                                    # often ranks second stays evidenced)
+    lift_splat: int = 0            # > 0: the frame's pixels (class masks and expected depth
+                                   # resized to this side) are put in the cells their depth
+                                   # places them in, as the map label is built (FILM's and
+                                   # Lift-Splat's direction), instead of each cell's probes
+                                   # reading the pixels under them
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -151,6 +156,13 @@ class MappingConfig:
         if self.lift_heights < 0:
             raise UserError(f"lift_heights must be >= 0 (0: OME's anchors), got "
                             f"{self.lift_heights}")
+        if self.lift_splat < 0:
+            raise UserError(f"lift_splat must be >= 0 (pixels a side; 0: the probes read the "
+                            f"frame), got {self.lift_splat}")
+        if self.lift_splat and (self.lift_mean or self.lift_width or self.lift_heights
+                                or self.lift_columns > 1):
+            raise UserError("lift_splat puts pixels in cells; lift_mean, lift_width, "
+                            "lift_heights and lift_columns shape the probes it does not use")
         if self.lift_width < 0:
             raise UserError(f"lift_width must be >= 0 metres, got {self.lift_width}")
         if self.depth_evidence and not self.ome_geometry:

@@ -15,11 +15,12 @@ import jax.numpy as jnp
 from escape_jax import geometry
 from escape_jax.model.backbone import Backbone, image_mean_std
 from escape_jax.model.config import MappingConfig
-from escape_jax.model.depth import anchor_evidence, point_evidence
+from escape_jax.model.depth import anchor_evidence, expected_depth, point_evidence
 from escape_jax.model.encoder import Encoder
 from escape_jax.model.grounding import Grounding
-from escape_jax.model.heads import DepthHead, MapHead, PixelHead
-from escape_jax.model.lift import LiftReadout, accumulate, cell_evidence, lift_cells
+from escape_jax.model.heads import DepthHead, MapHead, PixelHead, upsample
+from escape_jax.model.lift import (LiftReadout, accumulate, cell_evidence, lift_cells,
+                                   pixel_evidence, splat_evidence)
 from escape_jax.model.ome import select_cells
 
 
@@ -130,14 +131,16 @@ class EpisodicSpatialMemory(nn.Module):
         return jnp.broadcast_to(self.queries, (self.cfg.num_cells, self.cfg.embed_dim))
 
     def step(self, x, uv, valid, prev, dist=None, deterministic: bool = True, geo=None,
-             probe_uv=None, probe_depth=None, prev_evidence=None, lift_probe=None):
+             probe_uv=None, probe_depth=None, prev_evidence=None, lift_probe=None,
+             camera=None):
         """x f32[S, S, 3] normalised frame; uv, valid from `cell_projection`; prev f32[N, C];
         dist f32[N] from `camera_distance` (needed when cfg.ome_capacity < 1); geo, probe_uv
         and probe_depth from `cell_geometry` (needed with `ome_geometry` / `depth_weighting`
         / `depth_evidence` / `lift`; the evidence and the floor point's in-view flag join
         the geometry here); prev_evidence f32[N, E] the lifted evidence so far (`lift`; E from
         `lift.evidence_channels`); lift_probe from `lift_probes` (with `lift_heights` or
-        `lift_columns`; None: the lift reads cell_geometry's probes).
+        `lift_columns`; None: the lift reads cell_geometry's probes); camera (pose f32[4],
+        grid origin f32[2]) where `lift_splat` puts the pixels in their cells.
 
         Returns (memory f32[N, C], map_logits f32[N, K], feat2d f32[h, w, D], hit bool[N],
         depth logits f32[h, w, bins] or None without a depth head, evidence f32[N, E] or
@@ -161,7 +164,9 @@ class EpisodicSpatialMemory(nn.Module):
             geo = jnp.concatenate([geo, shares[..., :2].reshape(shares.shape[0], -1),
                                    floor_seen[:, None].astype(geo.dtype)], -1)
         if cfg.lift:
-            if lift_probe is None:
+            if cfg.lift_splat:
+                evidence = self._splat(feat2d, depth, camera, prev_evidence)
+            elif lift_probe is None:
                 evidence = self._lift(feat2d, depth, probe_uv, probe_depth, dist, shares,
                                       prev_evidence)
             else:
@@ -198,6 +203,15 @@ class EpisodicSpatialMemory(nn.Module):
             seen = None if seen is None else jnp.zeros(n, seen.dtype).at[cells].set(seen)
         return accumulate(prev_evidence, now, seen, cfg)
 
+    def _splat(self, feat2d, depth, camera, prev_evidence):
+        """The evidence after this frame with `lift_splat`: the class masks and the expected
+        depth resized to S x S pixels, each pixel put in its cell (model/lift.py)."""
+        cfg, s = self.cfg, self.cfg.lift_splat
+        logits = upsample(self.grounder.class_logits(feat2d), (s, s))
+        now = splat_evidence(pixel_evidence(logits, cfg), expected_depth(depth, cfg, s),
+                             *camera, cfg)
+        return accumulate(prev_evidence, now, None, cfg)
+
     def pixels(self, x):
         """f32[h, w, D]: the 2D object features of a normalised frame alone (no memory), for
         the image pretraining objective (`PerceptionTrainConfig.objective="image"`)."""
@@ -221,5 +235,6 @@ class EpisodicSpatialMemory(nn.Module):
 
     def init_all(self, x, uv, valid, prev, dist, geo, probe_uv, probe_depth, prev_evidence):
         mem, logits, feat2d, *_ = self.step(x, uv, valid, prev, dist, True, geo, probe_uv,
-                                            probe_depth, prev_evidence)
+                                            probe_depth, prev_evidence,
+                                            camera=(jnp.zeros(4), jnp.zeros(2)))
         return self.ground(mem, logits, feat2d, jnp.arange(self.cfg.num_classes))

@@ -32,6 +32,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from escape_jax import geometry
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.deform_attn import sample_at
 
@@ -41,12 +42,33 @@ LIFT_GAIN = 8.0      # the readout's initial per-class gain on the evidence
 def cell_evidence(class_logits, at, probe_uv, cfg: MappingConfig) -> jax.Array:
     """f32[N, K]: `e` above. class_logits f32[h, w, K]; at f32[N, P] the share of each probe's
     pixel at the probe's depth (0 off the image); probe_uv f32[N, P, 2]."""
+    prob = sample_at(pixel_evidence(class_logits, cfg), probe_uv, cfg.dense_sampling)  # N, P, K
+    return jnp.max(at[..., None] * prob, axis=1)
+
+
+def pixel_evidence(class_logits, cfg: MappingConfig) -> jax.Array:
+    """f32[h, w, K]: what each pixel says of each class, its sigmoid; with `lift_winner` only
+    for its likeliest class (and those within `lift_winner_margin` logits of it)."""
     prob = jax.nn.sigmoid(class_logits)
     if cfg.lift_winner:            # FILM's argmax: a pixel evidences only its likeliest class
         top = jnp.max(class_logits, -1, keepdims=True) - cfg.lift_winner_margin
         prob = prob * (class_logits >= top)
-    prob = sample_at(prob, probe_uv, cfg.dense_sampling)                            # N, P, K
-    return jnp.max(at[..., None] * prob, axis=1)
+    return prob
+
+
+def splat_evidence(prob, depth, pose, origin, cfg: MappingConfig) -> jax.Array:
+    """f32[N, K] (`lift_splat`): each pixel's evidence prob f32[S, S, K] put in the cell its
+    z-depth f32[S, S] places it in, from pose f32[4] (x, z, yaw, horizon) and the grid's
+    origin, exactly as the map label lifts the true image (`sim.labels.update_map_at`); a
+    cell takes the most any of its pixels shows, cells no pixel lands in nothing."""
+    g, k = cfg.grid_size, prob.shape[-1]
+    pts = geometry.pixel_points(depth, pose[:2], pose[2], pose[3], cfg.fov_deg,
+                                cfg.camera_height)
+    idx = geometry.cell_index(pts[..., [0, 2]], g, cfg.cell, origin)
+    ok = jnp.all((idx >= 0) & (idx < g), -1)
+    flat = jnp.clip(idx[..., 0], 0, g - 1) * g + jnp.clip(idx[..., 1], 0, g - 1)
+    return jnp.zeros((g * g, k), prob.dtype).at[flat.reshape(-1)].max(
+        jnp.where(ok[..., None], prob, 0.0).reshape(-1, k))
 
 
 def reachable(probe_uv, probe_depth, cfg: MappingConfig, margin: float) -> jax.Array:

@@ -29,14 +29,7 @@ from escape_jax.sim.state import WorldState
 
 def lift_pixels(depth: jax.Array, xz: jax.Array, yaw, horizon, cfg: SimConfig) -> jax.Array:
     """f32[H,W,3] world points (x, height above floor, z) of every pixel, from metric z-depth."""
-    size = depth.shape[0]
-    f = geometry.focal_length(size, cfg.fov_deg)
-    c = (jnp.arange(size, dtype=jnp.float32) + 0.5 - 0.5 * size) / f
-    cu, cv = jnp.meshgrid(c, c, indexing="xy")                      # [H,W]: u along columns
-    cam = jnp.stack([cu * depth, cv * depth, depth], -1)            # right, down, forward
-    axes = geometry.camera_axes(yaw, horizon)                       # rows: right, down, forward
-    pos = jnp.stack([xz[0], jnp.float32(cfg.camera_height), xz[1]])
-    return pos + jnp.einsum("hwk,kj->hwj", cam, axes)
+    return geometry.pixel_points(depth, xz, yaw, horizon, cfg.fov_deg, cfg.camera_height)
 
 
 def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,

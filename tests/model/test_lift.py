@@ -205,3 +205,52 @@ def test_the_shipped_camera_reaches_fewer_cells_than_the_slots():
     assert 900 < counts.max() <= 0.75 * cfg.lift_slots, counts.max()
     heights = np.asarray(jax.lax.map(count_heights, poses[::6], batch_size=38))  # 20 degrees
     assert 900 < heights.max() <= 0.75 * cfg.lift_slots, heights.max()
+
+
+def test_splat_puts_each_pixel_where_the_map_label_puts_it():
+    """Given the same depth image and classes, `lift_splat`'s evidence holds exactly the
+    (cell, class) pairs the map label's lifting holds (`sim.labels.update_map_at`, before its
+    Floor rule), at a yaw and horizon where the pixels spread over many cells."""
+    from escape_jax import categories as cat
+    from escape_jax.config import SimConfig
+    from escape_jax.model.lift import splat_evidence
+    from escape_jax.sim.labels import update_map_at
+
+    cfg = dataclasses.replace(CFG, grid_size=40, map_extent=10.0, lift_splat=24)
+    rng = np.random.default_rng(0)
+    depth = jnp.asarray(rng.uniform(0.3, 7.0, (24, 24)), jnp.float32)
+    classes = np.array([c for c in range(87) if c != cat.FLOOR_CLASS])  # the label's Floor
+    semantic = jnp.asarray(rng.choice(classes, (24, 24)), jnp.int32)     # rule: not Floor
+    prob = jnp.asarray(np.eye(87, dtype=np.float32)[np.asarray(semantic)])
+    pose, origin = jnp.array([0.4, -0.3, 40.0, 20.0]), jnp.array([0.25, 0.5])
+    e = np.asarray(splat_evidence(prob, depth, pose, origin, cfg)).reshape(40, 40, 87)
+    sim = SimConfig(resolution=24, fov_deg=cfg.fov_deg, camera_height=cfg.camera_height)
+    label = np.asarray(update_map_at(jnp.zeros((40, 40, 87), bool), semantic,
+                                     jnp.zeros((24, 24), jnp.int32), depth, pose[:2], pose[2],
+                                     pose[3], origin, sim, cfg.cell))
+    assert label.sum() > 100                          # many cells, many classes
+    np.testing.assert_array_equal(e > 0.5, label)
+    assert set(np.unique(e)) <= {0.0, 1.0}
+
+
+def test_lift_splat_is_a_read_of_the_same_parameters():
+    """`lift_splat` changes no parameter shape; a step fills cells in view only, moving the
+    origin by whole cells moves them, and combining it with the probes' switches is refused."""
+    import jax
+
+    cfg = dataclasses.replace(CFG, lift_splat=16, lift_winner=True)
+    shapes = [jax.tree.map(jnp.shape, jax.eval_shape(lambda c=c: mapping.init_params(0, c)))
+              for c in (CFG, cfg)]
+    assert shapes[0] == shapes[1]
+    params = mapping.init_params(1, CFG)
+    obs = mapping.observation(_frame(5), 0.3, -0.2, 40.0, 30.0)
+    a, out = mapping.mapping_step(params, mapping.init_memory(params, cfg, (0.0, 0.0)), obs)
+    b, _ = mapping.mapping_step(params, mapping.init_memory(params, cfg, (0.5, -0.25)), obs)
+    ea, eb = np.asarray(a.evidence), np.asarray(b.evidence)
+    filled = ea.max(-1) > 0
+    assert 0 < filled.sum() < filled.size and np.asarray(out.map_logits).shape == (16, 16, 87)
+    assert 0 < np.count_nonzero(ea) <= 16 * 16        # a pixel evidences its winner alone
+    np.testing.assert_allclose(eb[1:14, 1:15], ea[3:16, 0:14], atol=1e-6)
+    for bad in (dict(lift_mean=True), dict(lift_heights=6), dict(lift_splat=-1)):
+        with pytest.raises(UserError, match="lift_splat"):
+            dataclasses.replace(cfg, **bad)
