@@ -13,9 +13,13 @@
 # at --batch 1: on the quiet 2-core machine, 64 oracle valid_seen episodes took 147 s at B=1,
 # 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16 shards; 32 escape episodes
 # 129 s at B=8 and 113 s as two B=1 shards (2026-12-20).
+# A whole-split row of a learned agent takes longer than a session: `bash experiments/agent.sh
+# park` copies every unfinished row folder (no summary.json yet) to docs/runs/inflight/ to be
+# committed, and a later run of the same row starts from that copy when runs/ has none.
 set -u
 cd "$(dirname "$0")/.."
 root=runs/evaluate
+parked=docs/runs/inflight
 mkdir -p "$root"
 shards=${SHARDS:-1}
 seed=${SEED:-0}
@@ -24,6 +28,9 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
     set -- "$@" --batch 1 --resume
     if [ "$seed" != 0 ]; then set -- "$@" --seed "$seed"; name=$name-s$seed; fi
     local out=$root/$name
+    if [ ! -d "$out" ] && [ -d "$parked/$name" ]; then
+        cp -r "$parked/$name" "$out" && echo "== $name: resuming the lines parked in $parked/$name"
+    fi
     echo "== $name: escape evaluate $* --out $out ($(date -u +%FT%TZ))"
     if [ "$shards" = 1 ]; then
         /usr/bin/time -f "%e s wall" escape evaluate "$@" --out "$out" --json \
@@ -53,6 +60,12 @@ fi
 steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev escape_noaep escape_noaep_dev"}
 for s in $steps; do
     case $s in
+    park)       for d in "$root"/*/; do
+                    d=${d%/}
+                    [ -f "$d/config.json" ] && [ ! -f "$d/summary.json" ] || continue
+                    mkdir -p "$parked" && rm -rf "$parked/${d##*/}" && cp -r "$d" "$parked/" &&
+                        echo "parked $d -> $parked/${d##*/} ($(cat "$d"/episodes*.jsonl | wc -l) episodes)"
+                done ;;
     expert)     escape evaluate --split valid_seen --expert --json > "$root/expert-valid_seen.metrics.jsonl" ;;
     expert_dev) escape evaluate --split dev_unseen --expert --json > "$root/expert-dev_unseen.metrics.jsonl" ;;
     oracle)     run oracle-valid_seen --split valid_seen --perception oracle ;;
