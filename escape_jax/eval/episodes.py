@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from escape_jax import categories as cat
 from escape_jax.errors import UserError
 
 CODES = {"MoveAhead_25": "M", "RotateLeft_90": "L", "RotateRight_90": "R", "LookUp_15": "U",
@@ -268,6 +269,9 @@ class _Lane:
     video: object = None
     in_view: set = dataclasses.field(default_factory=set)   # subgoals whose target was in view
     in_view_steps: int = 0
+    acting: bool = False          # this step's action is an interaction with a mask
+    acted: int = 0                # interactions that succeeded
+    acted_other: int = 0          # ... on an object of none of the subgoal's target classes
 
 
 def failure_category(line: dict) -> str | None:
@@ -365,12 +369,16 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
             lane.actions.append(a)
             if lane.video is not None:
                 lane.video.add(rgb[i], m, view.lane(i), lane.agent.policy)
+        acted = _note_acting(lanes, states, frames, masks)
         states, frames, okd, _ = env.step_batch(states, frames, actions, masks)
         ok, done = np.array(okd), np.asarray(states.done)
         for i, lane in enumerate(lanes):
             if lane is None:
                 continue
             lane.moved += int(lane.actions[-1] == "MoveAhead_25" and ok[i])
+            if lane.acting and ok[i]:
+                lane.acted += 1
+                lane.acted_other += int(acted[i] not in lane.agent.policy.targets())
             if not done[i]:
                 continue
             s, ts, t, fails = (int(v) for v in final(_lane(states, i), _lane(frames, i),
@@ -413,6 +421,32 @@ def _note_in_view(lanes, frames, least_px: float) -> None:
             lane.in_view_steps += 1
 
 
+def _note_acting(lanes, states, frames, masks) -> np.ndarray:
+    """For the failure analysis only: which lanes interact with a mask this step, and the
+    class of the object the simulator resolves each mask to (-1: none), so that a line can
+    count the interactions that succeeded on an object the subgoal did not name."""
+    for i, lane in enumerate(lanes):
+        if lane is not None:
+            lane.acting = bool(masks[i].any())
+    if not any(lane is not None and lane.acting for lane in lanes):
+        return np.full(len(lanes), -1)
+    return np.asarray(_resolved_class(states, frames.instance, jnp.asarray(masks)))
+
+
+@jax.jit
+def _resolved_class(states, instance, masks):
+    """i32[B]: the class of the object each lane's mask resolves to (ALFRED's rule), -1 none."""
+    from escape_jax.sim.actions import resolve_mask
+
+    class_of = jnp.asarray(cat.type_tables()["class_of"])
+
+    def one(state, inst, mask):
+        idx, found = resolve_mask(state, mask, inst)
+        return jnp.where(found, class_of[state.scene.obj_type[idx]], -1)
+
+    return jax.vmap(one)(states, instance, masks)
+
+
 @jax.jit
 def _target_pixels(semantic, targets):
     """i32[B]: the pixels of each lane's target classes (`targets` i32[B, 2], -1 for none),
@@ -450,6 +484,7 @@ def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructi
         "target_best_prob": round(pol.best_prob, 3),
         "nav_failures": pol.stats["nav_failures"],
         "interaction_failures": pol.stats["interaction_failures"],
+        "interactions_done": lane.acted, "interactions_other_class": lane.acted_other,
         "searches": pol.stats["searches"], "failures": fails,
         "trusted_plan_after": pol.stats.get("trusted_after"),
         "near_checks_after": pol.stats.get("near_checks_after"),
@@ -514,8 +549,13 @@ def summarise(lines: Iterable[dict]) -> dict:
     # object not found although the truth showed it: perception's miss, not exploration's
     in_view = (sum(l["failure"] == "object not found" and l["target_in_view"] for l in lines) / n
                if all("target_in_view" in l for l in lines) else None)
+    # successful interactions on an object of a class the subgoal did not name: the masks'
+    other = None
+    if all("interactions_done" in l for l in lines):
+        done = sum(l["interactions_done"] for l in lines)
+        other = sum(l["interactions_other_class"] for l in lines) / done if done else 0.0
     return {"metrics": out, "failures": failures, "episodes": len(lines),
-            "not_found_in_view": in_view,
+            "not_found_in_view": in_view, "interactions_other_class": other,
             "parse_accuracy": sum(l["parse_correct"] for l in lines) / n}
 
 

@@ -18,6 +18,7 @@ FIELDS = {"id", "split", "task_id", "ann_index", "floor_plan", "task_type", "ins
           "expert_length_ours", "expert_success_ours", "parse_correct", "parse", "parse_error",
           "subgoals_done", "subgoals_total", "ended_by", "target_seen", "target_in_view",
           "target_in_view_steps", "target_best_prob", "nav_failures", "interaction_failures",
+          "interactions_done", "interactions_other_class",
           "searches", "trusted_plan_after", "near_checks_after", "failures", "seconds",
           "actions", "failure"}
 
@@ -55,8 +56,11 @@ def test_every_episode_has_a_line_with_every_field(full):
             line["actions"].endswith("X"))
         if line["success"]:        # it acted on its last target: that target was in view
             assert line["target_in_view"] and 0 < line["target_in_view_steps"] <= line["steps"]
+            assert line["interactions_done"] >= 1                # with the true masks, on the
+            assert line["interactions_other_class"] == 0         # classes it was asked for
     summary = json.loads((root / "full" / "summary.json").read_text())
     assert summary["episodes"] == 4 and set(summary["failures"]) == set(E.FAILURES)
+    assert summary["interactions_other_class"] == 0.0           # the oracle's true masks
     assert summary["not_found_in_view"] == sum(
         l["failure"] == "object not found" and l["target_in_view"] for l in lines) / 4
     assert 0 <= summary["metrics"]["all"]["plwsr"] <= summary["metrics"]["all"]["sr"] + 1e-9
