@@ -18,6 +18,10 @@ not pile up in the running maximum. On 6 dev_unseen trajectories, the best per-c
 E scores a mean IoU of 0.095 with neither, 0.184 with the winner alone and 0.206 with both
 (20 heights; `benchmarks/lift_evidence.py`, 2026-12-24).
 
+With `lift_splat` the read runs the other way, as FILM and Lift-Splat do: every pixel of the
+resized class masks is put in the cell its expected depth places it in (`splat_evidence`,
+the map label's own lifting), and a cell takes the most any of its pixels shows.
+
 The memory keeps the running maximum E_t = max(E_{t-1}, e_t) (the map label is cumulative in
 the same way; with `lift_mean`, the mean of e over the frames that saw the cell) and the map
 head adds a per-class affine reading of E plus a zero-initialised class-mixing term (Floor
