@@ -15,7 +15,8 @@
 # 129 s at B=8 and 113 s as two B=1 shards (2026-12-20).
 # A whole-split row of a learned agent takes longer than a session: `bash experiments/agent.sh
 # park` copies every unfinished row folder (no summary.json yet) to docs/runs/inflight/ to be
-# committed, and a later run of the same row starts from that copy when runs/ has none.
+# committed, and a later run of the same row (with the same SHARDS) starts from that copy when
+# runs/ has none; the copy is removed once the row is complete.
 set -u
 cd "$(dirname "$0")/.."
 root=runs/evaluate
@@ -34,7 +35,7 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
     echo "== $name: escape evaluate $* --out $out ($(date -u +%FT%TZ))"
     if [ "$shards" = 1 ]; then
         /usr/bin/time -f "%e s wall" escape evaluate "$@" --out "$out" --json \
-            > "$root/$name.metrics.jsonl" || echo "!! $name failed"
+            > "$root/$name.metrics.jsonl" && rm -rf "${parked:?}/$name" || echo "!! $name failed"
         return
     fi
     local pids=() i
@@ -46,7 +47,8 @@ run() {   # name, then escape evaluate's arguments (every row: --batch 1 --resum
     local ok=1 p
     for p in "${pids[@]}"; do wait "$p" || ok=0; done
     if [ $ok = 1 ]; then
-        escape evaluate merge "$out" --json > "$root/$name.metrics.jsonl" || echo "!! $name merge failed"
+        escape evaluate merge "$out" --json > "$root/$name.metrics.jsonl" &&
+            rm -rf "${parked:?}/$name" || echo "!! $name merge failed"
     else
         echo "!! $name: a shard failed"
     fi
