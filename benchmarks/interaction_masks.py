@@ -34,7 +34,7 @@ from escape_jax import categories as cat
 from escape_jax import mapping
 from escape_jax.config import SimConfig
 from escape_jax.eval.run_perception import load_perception
-from escape_jax.model.esm import EpisodicSpatialMemory, normalise_frame
+from escape_jax.model.esm import EpisodicSpatialMemory
 from escape_jax.model.heads import upsample
 from escape_jax.records import TrajectoryDataset, batched_renderer
 from escape_jax.sim import actions as act
@@ -59,9 +59,7 @@ def make_scan(mcfg, size: int):
             frame, p, c = xs
             mem, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=frame, pose=p))
             ground = mapping.grounding(params, mem, out, c[None], size=size)[0]
-            feat = net.apply(params, normalise_frame(frame, mcfg.image_size),
-                             method=EpisodicSpatialMemory.pixels)
-            pix = net.apply(params, feat, method=lambda m, f: m.grounder.class_logits(f))
+            pix = net.apply(params, out.feat2d, method=lambda m, f: m.grounder.class_logits(f))
             return mem, (ground, upsample(pix[..., c][..., None], (size, size))[..., 0])
 
         return jax.lax.scan(body, mapping.init_memory(params, mcfg), (rgb, pose, cls))[1]

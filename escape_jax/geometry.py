@@ -153,6 +153,16 @@ def pixel_points(depth: jax.Array, xz, yaw, horizon, fov_deg: float,
     return pos + jnp.einsum("hwk,kj->hwj", cam, axes)
 
 
+def pixel_cells(depth: jax.Array, xz, yaw, horizon, fov_deg: float, camera_height: float,
+                grid: int, cell: float, origin) -> tuple[jax.Array, jax.Array]:
+    """(flat cell i32[S, S], on the grid bool[S, S]): the memory cell (ix * grid + iz, clipped)
+    every pixel of a z-depth image lands in, as the map label lifts the frame."""
+    pts = pixel_points(depth, xz, yaw, horizon, fov_deg, camera_height)
+    idx = cell_index(pts[..., [0, 2]], grid, cell, origin)
+    ok = jnp.all((idx >= 0) & (idx < grid), -1)
+    return jnp.clip(idx[..., 0], 0, grid - 1) * grid + jnp.clip(idx[..., 1], 0, grid - 1), ok
+
+
 def cell_index(xz, grid: int, cell: float, origin) -> jax.Array:
     """i32[..., 2]: the memory cell (ix, iz) containing world (x, z) (may lie off the grid)."""
     rel = (jnp.asarray(xz, jnp.float32) - jnp.asarray(origin, jnp.float32)) / cell

@@ -126,7 +126,8 @@ def _mapping_step(params: Params, memory: Memory, obs: Observation,
     uv, valid = cell_projection(cfg, pose, memory.origin)
     dist = camera_distance(cfg, pose, memory.origin)
     geometry = (None, None, None)
-    if cfg.ome_geometry or cfg.depth_weighting or cfg.depth_evidence or cfg.lift:
+    if (cfg.ome_geometry or cfg.depth_weighting or cfg.depth_evidence
+            or (cfg.lift and not cfg.lift_splat)):          # the splat reads no probes
         geometry = cell_geometry(cfg, pose, memory.origin)
     prev = memory.features.reshape(g * g, cfg.embed_dim)
     prev_evidence = None if memory.evidence is None else memory.evidence.reshape(g * g, -1)

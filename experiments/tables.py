@@ -71,8 +71,9 @@ def load(paths) -> list[dict]:
         c = s["config"]
         base = row_name(c)
         tag = f" ({s['checkpoint']})" if s.get("checkpoint") else ""   # what it read
-        if c["perception"] not in ("oracle", "expert") and monitor_of(s) != SHIPPED_MONITOR:
-            tag += f" [monitor {monitor_of(s)}]"
+        monitor = monitor_of(s)
+        if c["perception"] not in ("oracle", "expert") and monitor != SHIPPED_MONITOR:
+            tag += f" [monitor {monitor}]"
         if c["perception"] != "expert" and s.get("policy") != REVISION:  # an older policy
             tag += (f" [policy of {s['policy']}]" if "policy" in s
                     else f" [policy before {REVISION}]")

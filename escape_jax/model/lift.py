@@ -66,12 +66,9 @@ def splat_evidence(prob, depth, pose, origin, cfg: MappingConfig) -> jax.Array:
     origin, exactly as the map label lifts the true image (`sim.labels.update_map_at`); a
     cell takes the most any of its pixels shows, cells no pixel lands in nothing."""
     g, k = cfg.grid_size, prob.shape[-1]
-    pts = geometry.pixel_points(depth, pose[:2], pose[2], pose[3], cfg.fov_deg,
-                                cfg.camera_height)
-    idx = geometry.cell_index(pts[..., [0, 2]], g, cfg.cell, origin)
-    ok = jnp.all((idx >= 0) & (idx < g), -1)
-    flat = jnp.clip(idx[..., 0], 0, g - 1) * g + jnp.clip(idx[..., 1], 0, g - 1)
-    return jnp.zeros((g * g, k), prob.dtype).at[flat.reshape(-1)].max(
+    cells, ok = geometry.pixel_cells(depth, pose[:2], pose[2], pose[3], cfg.fov_deg,
+                                     cfg.camera_height, g, cfg.cell, origin)
+    return jnp.zeros((g * g, k), prob.dtype).at[cells.reshape(-1)].max(
         jnp.where(ok[..., None], prob, 0.0).reshape(-1, k))
 
 

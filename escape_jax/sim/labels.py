@@ -27,11 +27,6 @@ from escape_jax.sim import actions as act
 from escape_jax.sim.state import WorldState
 
 
-def lift_pixels(depth: jax.Array, xz: jax.Array, yaw, horizon, cfg: SimConfig) -> jax.Array:
-    """f32[H,W,3] world points (x, height above floor, z) of every pixel, from metric z-depth."""
-    return geometry.pixel_points(depth, xz, yaw, horizon, cfg.fov_deg, cfg.camera_height)
-
-
 def update_map(map_label: jax.Array, semantic: jax.Array, instance: jax.Array,
                depth: jax.Array, state: WorldState, origin_xz: jax.Array,
                cfg: SimConfig, cell: float = CELL) -> jax.Array:
@@ -46,11 +41,10 @@ def update_map_at(map_label: jax.Array, semantic: jax.Array, instance: jax.Array
     """`update_map` from a camera pose given as numbers: the agent's oracle perception lifts
     the true depth with its own dead-reckoned pose in its own start frame."""
     g = map_label.shape[0]
-    pts = lift_pixels(depth, jnp.asarray(xz, jnp.float32), yaw, horizon, cfg)
-    idx = geometry.cell_index(pts[..., [0, 2]], g, cell, origin_xz)            # [H,W,2]
-    ok = (instance >= 0) & jnp.all((idx >= 0) & (idx < g), -1)
-    flat = (jnp.clip(idx[..., 0], 0, g - 1) * g + jnp.clip(idx[..., 1], 0, g - 1)) * cat.NUM_CLASSES
-    flat = (flat + semantic).reshape(-1)
+    cells, on = geometry.pixel_cells(depth, xz, yaw, horizon, cfg.fov_deg, cfg.camera_height,
+                                     g, cell, origin_xz)
+    ok = (instance >= 0) & on
+    flat = (cells * cat.NUM_CLASSES + semantic).reshape(-1)
     seen = jnp.zeros(g * g * cat.NUM_CLASSES, bool).at[flat].max(ok.reshape(-1))
     m = map_label | seen.reshape(g, g, cat.NUM_CLASSES)
     others = jnp.any(m.at[..., cat.FLOOR_CLASS].set(False), -1)
