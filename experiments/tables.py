@@ -55,6 +55,12 @@ LEGACY_MONITOR = "monitor_cpu"
 SHIPPED_MONITOR = read_meta(SHIPPED / "monitor_cpu").get("name", "monitor_cpu")
 
 
+SHIPPED_CHECKPOINTS = {source: read_meta(SHIPPED / folder).get("name", folder)
+                       for source, folder in (("escape", "perception_cpu"),
+                                              ("gt-masks", "perception_cpu"),
+                                              ("film", "film_cpu"))}
+
+
 def monitor_of(summary: dict) -> str:
     """The monitor a row's agent read: the summary's record, else its --monitor-dir, else the
     one shipped before summaries recorded it."""
@@ -83,14 +89,43 @@ def load(paths) -> list[dict]:
             sets = {k: v for k, v in sets.items() if default.get(k, object()) != v}
         if sets:
             tag += " [" + ", ".join(f"{k}={v}" for k, v in sorted(sets.items())) + "]"
+        if c.get("masks", "grounding") != "grounding":     # escape's mask rule (--masks)
+            tag += f" [masks {c['masks']}]"
         seed = int(c.get("seed", 0))
+        shipped = c["perception"] in ("expert", "oracle") or (
+            s.get("checkpoint") == SHIPPED_CHECKPOINTS.get(c["perception"])
+            and monitor == SHIPPED_MONITOR)
+        current = shipped and (c["perception"] == "expert" or (
+            s.get("policy") == REVISION and not sets
+            and c.get("masks", "grounding") == "grounding"))
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
                      "language": c["language"], "base": base, "label": base + tag,
                      "name": base + tag + (f" [seed {seed}]" if seed else ""), "seed": seed,
-                     "summary": s})
+                     "current": current, "summary": s})
     rank = {n: i for i, n in enumerate(ORDER)}
     rows.sort(key=lambda r: (r["split"], r["instructions"], rank.get(r["base"], 99), r["name"]))
     return rows
+
+
+def headline(rows) -> list[dict]:
+    """The README's rows: the shipped agent as it is today (the expert; every other source with
+    today's policy, the shipped checkpoint and monitor, no override, seed 0), one per split,
+    instruction mode, agent and language: the one on the most episodes."""
+    best: dict = {}
+    for r in rows:
+        if not r["current"] or r["seed"]:
+            continue
+        key = (r["split"], r["instructions"], r["base"], r["language"])
+        n = r["summary"]["metrics"]["all"]["n"]
+        if key not in best or n > best[key]["summary"]["metrics"]["all"]["n"]:
+            best[key] = r
+    return [r for r in rows if r in best.values()]
+
+
+def headline_perception(rows) -> list[dict]:
+    """The maps-and-masks rows of the shipped checkpoints (their files are named after them)."""
+    names = {n.replace(" ", "_") for n in SHIPPED_CHECKPOINTS.values()}
+    return [r for r in rows if r["checkpoint"] in names]
 
 
 def metrics_table(rows) -> list[str]:
@@ -283,14 +318,19 @@ def main() -> None:
         lines += perception_table(prows)
     out.write_text("\n".join(lines) + "\n")
     if a.readme:
-        block = metrics_table(rows)
+        top = headline(rows)
+        block = [f"The shipped agent today ({len(top)} of the {len(rows)} rows of {out}: today's "
+                 "policy, the shipped checkpoints, no override; of several runs of a row, the "
+                 "one on the most episodes):", ""] + metrics_table(top)
         if seeded:
             block += ["", "Over exploration seeds (mean ± std):", ""] + seeded
         block += ["", "Failure analysis (fraction of episodes):", ""]
-        block += failure_table(rows)
-        if prows:
-            block += ["", "Maps and masks (`escape eval perception`):", ""]
-            block += perception_table(prows)
+        block += failure_table(top)
+        ptop = headline_perception(prows)
+        if ptop:
+            block += ["", "Maps and masks of the shipped checkpoints (`escape eval perception`; "
+                      f"every checkpoint measured is in {out}):", ""]
+            block += perception_table(ptop)
         put_in_readme(Path(a.readme), block)
     print(f"wrote {out} and {chart} from {len(rows)} summaries")
 

@@ -102,3 +102,28 @@ def test_the_failure_table_gives_the_seen_part_of_not_found_where_recorded(table
     table = tables.failure_table([row(0.375), row(None)])
     assert table[2].endswith("| 0.250 | 0.000 | 0.500 | 0.000 | 0.000 | 0.000 | 0.375 |")
     assert table[3].endswith("| 0.000 | 0.000 | - |") and table[0].count("|") == table[2].count("|")
+
+
+def test_the_readme_shows_the_shipped_agent_of_today_on_the_most_episodes(tables, tmp_path):
+    shipped = tables.SHIPPED_CHECKPOINTS["escape"]
+
+    def summary(name, n, perception="escape", checkpoint=shipped, policy=tables.REVISION,
+                **config):
+        return _write(tmp_path / f"{name}.json", [{
+            "config": {"split": "dev_unseen", "instructions": "steps", "language": "parser",
+                       "perception": perception, "aep": True, **config},
+            "checkpoint": checkpoint, "policy": policy, "monitor": tables.SHIPPED_MONITOR,
+            "metrics": {"all": {"n": n}}}])
+
+    rows = tables.load([summary("few", 20), summary("all", 620), summary("seed", 620, seed=1),
+                        summary("other", 900, checkpoint="stage 9"),
+                        summary("old", 900, policy="2000-01-01"),
+                        summary("set", 900, policy={"reach": 1.5}),
+                        summary("agree", 900, masks="agree"),
+                        summary("oracle", 40, perception="oracle", checkpoint=None),
+                        summary("expert", 620, perception="expert", checkpoint=None, policy=None)])
+    top = tables.headline(rows)
+    assert sorted((r["name"], r["summary"]["metrics"]["all"]["n"]) for r in top) == [
+        (f"escape ({shipped})", 620), ("expert", 620), ("oracle", 40)]
+    prows = [{"checkpoint": shipped.replace(" ", "_")}, {"checkpoint": "perception_cpu_old"}]
+    assert tables.headline_perception(prows) == prows[:1]

@@ -18,7 +18,10 @@ transferred to the host once per step and holds only what a policy reads:
 Sources (`--perception`):
   escape    ESCAPE itself: `mapping_step` over the Memory pytree, masks from memory-driven
             grounding (upsampled to the frame, logit > 0), the reactive local monitor on the
-            frame and the predicted map's egocentric crop; reads the RGB frame only.
+            frame and the predicted map's egocentric crop; reads the RGB frame only. With
+            masks="agree", a grounding mask keeps only the pixels whose likeliest class under
+            the 2D class vectors is the asked one (the map can point the query at the wrong
+            object; the frame's own classes veto it).
   gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
   film      the depth-projection baseline of FILM / CAPEAM / Prompter, which map without a
             learned memory: each frame's predicted 2D semantics (every class's mask from its
@@ -51,6 +54,7 @@ from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
 
 SOURCES = ("escape", "gt-masks", "film", "oracle")
+MASK_RULES = ("grounding", "agree")
 THRESHOLD = 0.5
 
 
@@ -95,6 +99,7 @@ class Perception:
     grid: int = 100
     cell: float = 0.25
     params: Any = dataclasses.field(default=None, compare=False, repr=False)
+    masks: str = "grounding"      # escape's mask rule (MASK_RULES)
 
     @property
     def is_oracle(self) -> bool:
@@ -139,7 +144,8 @@ class Perception:
         p = self.params
         if self.name == "film":
             return _film_step(self.sim, p["mcfg"], p["moncfg"], self.cell)
-        return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks)
+        return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks,
+                            self.masks == "agree")
 
     def params_tree(self):
         if self.is_oracle:
@@ -204,12 +210,28 @@ def _batched(one):
     return jax.jit(step)
 
 
+def class_agreement(params, feat2d, classes, size: int):
+    """bool[K, size, size]: where the 2D class vectors' likeliest class is each of `classes`
+    i32[K] (the margin of its logit over the best other class, resized bilinearly, > 0)."""
+    from escape_jax.mapping import upsample_masks
+    from escape_jax.model.grounding import mask_logits
+
+    logits = mask_logits(params["params"]["grounder"]["class_embed"], feat2d)   # 87, h, w
+    top2 = jax.lax.top_k(jnp.moveaxis(logits, 0, -1), 2)[0]                     # h, w, 2
+    own = logits[classes]                                                       # K, h, w
+    other = jnp.where(own >= top2[None, ..., 0], top2[None, ..., 1], top2[None, ..., 0])
+    return upsample_masks(own - other, size) > 0
+
+
 @functools.lru_cache(maxsize=None)
-def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool):
+def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agree: bool):
     from escape_jax import mapping
 
     size = sim.resolution
     manipulable = _manipulable(moncfg, cell)
+    if agree and not mcfg.class_embed:
+        raise UserError("masks=agree reads the 2D class vectors: the perception checkpoint "
+                        "has class_embed=False")
 
     def one(params, mem, frame, pose, classes):
         mem, out = mapping.mapping_step(params["mapping"], mem,
@@ -220,6 +242,9 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool):
         else:
             masks = mapping.grounding(params["mapping"], mem, out, jnp.maximum(classes, 0),
                                       size=size) > 0
+            if agree:
+                masks &= class_agreement(params["mapping"], out.feat2d,
+                                         jnp.maximum(classes, 0), size)
         return mem, _summary(probs, classes, masks,
                              manipulable(params["monitor"], frame.rgb, probs, pose))
 
@@ -279,11 +304,16 @@ def check_film(perception_dir=None) -> None:
             f"train one with `{FILM_TRAINING}` and pass --perception-dir RUN/export")
 
 
-def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None) -> Perception:
+def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
+         masks: str = "grounding") -> Perception:
     """A source by name; escape, gt-masks and film load the shipped (or given) checkpoints
-    (film's must have a depth head and class vectors: `check_film`)."""
+    (film's must have a depth head and class vectors: `check_film`). `masks` is escape's mask
+    rule."""
     if name not in SOURCES:
         raise ValueError(f"unknown perception {name!r}; known: {', '.join(SOURCES)}")
+    if masks not in MASK_RULES or (masks != "grounding" and name != "escape"):
+        raise ValueError(f"masks={masks!r}: known rules {', '.join(MASK_RULES)}, and only "
+                         f"escape's masks have a rule (got perception {name!r})")
     if name == "oracle":
         return Perception(name, sim)
     from escape_jax.eval.run_perception import load_monitor, load_perception
@@ -293,7 +323,8 @@ def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None) -> Pe
     mparams, mcfg, _ = load_perception(perception_dir, name)
     monparams, moncfg = load_monitor(monitor_dir)
     return Perception(name, sim, mcfg.grid_size, mcfg.cell,
-                      {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg})
+                      {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg},
+                      masks)
 
 
 def numpy_view(view: View) -> View:

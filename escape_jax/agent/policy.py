@@ -137,6 +137,7 @@ class Policy:
         self.stats = collections.Counter()
         self.put_at = None           # the cell the last PutObject aimed at
         self.acted_cell = None       # the cell the last interaction aimed at
+        self.acted_on = ()           # the classes it meant to act on (a search: the receptacle)
         self.put_cells = None        # pick_two: where the first object went
         self.search = None           # {"cls", "cell", "stage": open | check | close}
         self.searched = np.zeros((g, g), bool)
@@ -224,6 +225,7 @@ class Policy:
         mask = self._mask(view, classes)
         if mask is not None and self._may_interact(view, classes):
             self.acted_cell = self._cell_under(view, classes, mask)
+            self.acted_on = tuple(classes)
             return self._issue(action, mask, kind)
         if self.queue:
             return self._issue(self.queue.popleft())

@@ -271,7 +271,8 @@ class _Lane:
     in_view_steps: int = 0
     acting: bool = False          # this step's action is an interaction with a mask
     acted: int = 0                # interactions that succeeded
-    acted_other: int = 0          # ... on an object of none of the subgoal's target classes
+    acted_other: int = 0          # ... on an object of none of the classes it meant (the
+                                  # subgoal's targets, or the receptacle a search opens)
 
 
 def failure_category(line: dict) -> str | None:
@@ -378,7 +379,7 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
             lane.moved += int(lane.actions[-1] == "MoveAhead_25" and ok[i])
             if lane.acting and ok[i]:
                 lane.acted += 1
-                lane.acted_other += int(acted[i] not in lane.agent.policy.targets())
+                lane.acted_other += int(acted[i] not in lane.agent.policy.acted_on)
             if not done[i]:
                 continue
             s, ts, t, fails = (int(v) for v in final(_lane(states, i), _lane(frames, i),

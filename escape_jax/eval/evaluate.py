@@ -38,6 +38,7 @@ class EvalConfig:
     monitor_dir: str | None = None
     parser_dir: str | None = None
     policy: dict | None = None          # PolicyConfig overrides (`--policy-set KEY=VALUE`)
+    masks: str = "grounding"            # escape's mask rule (agent/perception.MASK_RULES)
 
     def policy_config(self, grid: int, cell: float):
         """The policy's settings: the defaults on the perception's grid, then `policy`."""
@@ -73,6 +74,12 @@ class EvalConfig:
             self.policy_config(100, 0.25)       # an unknown key or a bad value is refused here
         except ValueError as e:
             raise UserError(f"--policy-set: {e}") from None
+        from escape_jax.agent.perception import MASK_RULES
+        if self.masks not in MASK_RULES:
+            raise UserError(f"--masks must be one of {', '.join(MASK_RULES)}, got {self.masks!r}")
+        if self.masks != "grounding" and self.perception != "escape":
+            raise UserError(f"--masks {self.masks} is a rule for escape's own masks; "
+                            f"--perception {self.perception} has its own")
         if self.perception == "film":          # before any folder is written
             from escape_jax.agent.perception import check_film
             check_film(self.perception_dir)
@@ -82,6 +89,7 @@ class EvalConfig:
         tag = f"{name}-{self.perception}-{self.instructions}-{self.language}"
         tag += "" if self.aep else "-noaep"
         tag += "".join(f"-{k}{v}" for k, v in sorted((self.policy or {}).items()))
+        tag += "" if self.masks == "grounding" else f"-masks{self.masks}"
         tag += f"-s{self.seed}" + (f"-n{self.episodes}" if self.episodes else "")
         return Path("runs/evaluate") / tag
 
@@ -112,12 +120,19 @@ def folder_identity(cfg: EvalConfig) -> dict:
             "checkpoint": checkpoint_name(cfg), "monitor": monitor_name(cfg)}
 
 
+def read_identity(folder: Path) -> dict:
+    """A folder's `config.json`; a configuration field it lacks (the folder is older than the
+    field) was run with that field's default."""
+    have = json.loads((folder / "config.json").read_text())
+    return {**{f.name: f.default for f in dataclasses.fields(EvalConfig)}, **have}
+
+
 def _prepare(out: Path, cfg: EvalConfig, shard, resume: bool) -> list[dict]:
     """Create or check the output folder; the lines already written (empty unless resuming)."""
     want = folder_identity(cfg)
     cfg_file = out / "config.json"
     if cfg_file.exists():
-        have = json.loads(cfg_file.read_text())
+        have = read_identity(out)
         diff = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
         if diff:
             raise UserError(f"{out} holds the lines of another configuration (differs in "
@@ -140,7 +155,7 @@ def reuse_lines(src, cfg: EvalConfig, ids: set[str]) -> list[dict]:
     src = Path(src)
     if not (src / "config.json").exists():
         raise UserError(f"--reuse {src}: no config.json (not an escape evaluate folder)")
-    have, want = json.loads((src / "config.json").read_text()), folder_identity(cfg)
+    have, want = read_identity(src), folder_identity(cfg)
     diff = sorted(k for k in set(want) | set(have) if k != "episodes"
                   and want.get(k) != have.get(k))
     if diff:
@@ -167,7 +182,7 @@ def main(cfg: EvalConfig, out=None, batch: int = 1, shard=(0, 1), resume: bool =
         done += more
     seen = {l["id"] for l in done}
     todo = [s for s in chosen if s.id not in seen]
-    source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir)
+    source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir, cfg.masks)
     expert = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
     lines = list(done)
     t0 = time.time()
@@ -282,7 +297,7 @@ def merge(out, as_json: bool = False) -> int:
     cfg_file = out / "config.json"
     if not cfg_file.exists():
         raise FileNotFoundError(f"{out}: no config.json (not an escape evaluate folder)")
-    identity = json.loads(cfg_file.read_text())
+    identity = read_identity(out)
     names = {f.name for f in dataclasses.fields(EvalConfig)}
     cfg = EvalConfig(**{k: v for k, v in identity.items() if k in names})
     files = sorted(out.glob("episodes.shard-*-of-*.jsonl"))

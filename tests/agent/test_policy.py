@@ -83,6 +83,7 @@ def test_the_monitor_preempts_exploration_only_with_aep(aep):
     action, mask = p.decide(view(p, floor=room(), manip=[APPLE], mask=blob()))
     if aep:
         assert action == "PickupObject" and mask.sum() == 100
+        assert p.acted_on == (APPLE, -1)             # what it meant: the subgoal's target
     else:
         assert action != "PickupObject" and mask is None
 
@@ -130,6 +131,18 @@ def test_an_open_that_keeps_failing_is_skipped():
         assert p.decide(v)[0] == "OpenObject"
         p.observe(False)
     assert p.k == 1 and p.stats["skipped"] == 1
+
+
+def test_a_search_acts_on_the_receptacle_it_opens():
+    p = policy()
+    steps(p, 8, floor=room())
+    fridge = cat.CLASS_ID["Fridge"]
+    p.search, p.mode = {"cls": fridge, "cell": (12, 12), "stage": "open"}, "arrive"
+    p.observe(True)
+    asked = p.wants()
+    v = view(p, floor=room())
+    v.masks[asked.index(fridge)] = blob()
+    assert p.decide(v)[0] == "OpenObject" and p.acted_on == (fridge,)
 
 
 def test_all_subgoals_done_means_stop():

@@ -130,6 +130,7 @@ def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkey
              (on_data + ["--policy-set", "speed=2"], "unknown config key 'speed'"),
              (on_data + ["--policy-set", "aep=false"], "cannot set aep"),
              (on_data + ["--policy-set", "target_threshold=1.5"], "(0, 1)"),
+             (on_data + ["--masks", "agree"], "rule for escape's own masks"),
              (on_data + ["--out", str(root / "full")], "--resume")]
     for args, msg in cases:
         assert cli(args) == 2, args
@@ -143,6 +144,11 @@ def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkey
     (old / "config.json").write_text(json.dumps({**ident, "policy_revision": "2000-01-01"}))
     assert cli(on_data + ["--out", str(old), "--resume"]) == 2
     assert "differs in policy_revision" in capsys.readouterr().err
+    older = root / "before-masks"        # a folder older than a field was run with its default
+    older.mkdir()
+    (older / "config.json").write_text(json.dumps({k: v for k, v in ident.items()
+                                                   if k != "masks"}))
+    assert ev.read_identity(older) == ident
     assert cli(["evaluate", "merge", str(tmp_path)]) == 2
     assert "no config.json" in capsys.readouterr().err
 
@@ -153,6 +159,8 @@ def test_policy_overrides_reach_the_agent_and_name_the_folder():
     assert pol.target_threshold == 0.3 and pol.reach == 1.5 and pol.grid == 100
     assert cfg.default_out().name == "valid_seen-oracle-steps-parser-reach1.5-target_threshold0.3-s0"
     assert ev.EvalConfig().policy_config(80, 0.3125) == PolicyConfig(grid=80, cell=0.3125)
+    assert ev.EvalConfig(masks="agree").default_out().name == \
+        "valid_seen-escape-steps-parser-masksagree-s0"
 
 
 def test_failure_categories_follow_the_paper():

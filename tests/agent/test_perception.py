@@ -1,0 +1,59 @@
+"""Escape's mask rules: `masks="agree"` keeps the grounding pixels the frame's 2D classes back."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from escape_jax import categories as cat
+from escape_jax import mapping
+from escape_jax.agent import perception as P
+from escape_jax.errors import UserError
+from escape_jax.model.config import MappingConfig
+from tests.agent.test_film import MONCFG, POSES, frames, params  # noqa: F401 (fixtures)
+from tests.sim.helpers import CFG
+
+MCFG = MappingConfig.tiny(depth_bins=8, class_embed=True)
+A, B, C = (cat.CLASS_ID[t] for t in ("Apple", "Bowl", "Fridge"))
+
+
+def test_agreement_is_where_the_class_vectors_rank_the_class_first():
+    d = 4
+    table = jnp.zeros((cat.NUM_CLASSES, d)).at[A, 0].set(1.0).at[B, 1].set(1.0)
+    feat = jnp.zeros((8, 8, d)).at[:, :4, 0].set(2.0).at[:, 4:, 1].set(2.0)
+    agree = np.asarray(P.class_agreement({"params": {"grounder": {"class_embed": table}}},
+                                         feat, jnp.array([A, B, C]), 32))
+    assert agree.shape == (3, 32, 32)
+    assert agree[0, :, :14].all() and not agree[0, :, 18:].any()
+    assert agree[1, :, 18:].all() and not agree[1, :, :14].any()
+    assert not agree[2].any()
+
+
+def test_agree_masks_are_grounding_masks_cut_to_the_frame_classes(params, frames):  # noqa: F811
+    classes = jnp.array([[A, B, C]] * 2, jnp.int32)
+    views = {}
+    for rule in P.MASK_RULES:
+        src = P.Perception("escape", CFG, MCFG.grid_size, MCFG.cell, params, masks=rule)
+        _, views[rule] = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    grounding, agree = np.asarray(views["grounding"].masks), np.asarray(views["agree"].masks)
+    assert not (agree & ~grounding).any()                       # a subset
+    feat = jax.vmap(lambda rgb: mapping.mapping_step(
+        params["mapping"], mapping.init_memory(params["mapping"], MCFG),
+        mapping.Observation(rgb=rgb, pose=jnp.asarray(POSES[0])))[1].feat2d)(frames.rgb)
+    want = np.stack([np.asarray(P.class_agreement(params["mapping"], f, classes[0],
+                                                  CFG.resolution)) for f in feat])
+    np.testing.assert_array_equal(agree, grounding & want)
+    np.testing.assert_array_equal(views["agree"].class_map, views["grounding"].class_map)
+
+
+def test_a_mask_rule_is_escape_s_alone_and_needs_class_vectors(params):  # noqa: F811
+    with pytest.raises(ValueError, match="only escape's masks"):
+        P.load("oracle", CFG, masks="agree")
+    with pytest.raises(ValueError, match="known rules"):
+        P.load("escape", CFG, masks="vote")
+    plain = MappingConfig.tiny()
+    src = P.Perception("escape", CFG, plain.grid_size, plain.cell,
+                       {**params, "mapping": mapping.init_params(0, plain), "mcfg": plain},
+                       masks="agree")
+    with pytest.raises(UserError, match="class_embed=False"):
+        src.step(src.init(1), None, POSES[:1], np.ones(1, bool), np.zeros((1, 3), int), None)
