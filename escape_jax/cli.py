@@ -118,7 +118,7 @@ def cmd_evaluate(a) -> int:
                         perception=a.perception, instructions=a.instructions,
                         language=a.language, aep=not a.no_aep, seed=a.seed,
                         perception_dir=a.perception_dir, monitor_dir=a.monitor_dir,
-                        parser_dir=a.parser_dir, masks=a.masks,
+                        parser_dir=a.parser_dir, masks=a.masks, mask_cells=a.mask_cells,
                         policy=parse_overrides(PolicyConfig, a.policy_set) or None)
     if a.expert:
         return ev.expert(cfg, a.json)
@@ -306,6 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--masks", default="grounding", choices=("grounding", "agree"),
                     help="escape's interaction masks: memory-driven grounding (the paper), or "
                          "grounding where the frame's 2D classes agree with the target")
+    ev.add_argument("--mask-cells", action="store_true",
+                    help="escape / gt-masks: the asked classes' masks, lifted by the predicted "
+                         "depth, mark target cells on the map the policy reads")
     ev.add_argument("--instructions", default="steps", choices=("steps", "goal"))
     ev.add_argument("--language", default="parser", choices=("parser", "oracle"))
     ev.add_argument("--no-aep", action="store_true",

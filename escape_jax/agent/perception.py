@@ -21,7 +21,9 @@ Sources (`--perception`):
             frame and the predicted map's egocentric crop; reads the RGB frame only. With
             masks="agree", a grounding mask keeps only the pixels whose likeliest class under
             the 2D class vectors is the asked one (the map can point the query at the wrong
-            object; the frame's own classes veto it).
+            object; the frame's own classes veto it). With mask_cells (escape and gt-masks),
+            each asked class's mask, lifted by the depth head's expected depth, marks the
+            cells it lies on in class_map (a target in view is a target on the map).
   gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
   film      the depth-projection baseline of FILM / CAPEAM / Prompter, which map without a
             learned memory: each frame's predicted 2D semantics (every class's mask from its
@@ -100,6 +102,7 @@ class Perception:
     cell: float = 0.25
     params: Any = dataclasses.field(default=None, compare=False, repr=False)
     masks: str = "grounding"      # escape's mask rule (MASK_RULES)
+    mask_cells: bool = False      # escape: the masks lifted by predicted depth join class_map
 
     @property
     def is_oracle(self) -> bool:
@@ -145,7 +148,7 @@ class Perception:
         if self.name == "film":
             return _film_step(self.sim, p["mcfg"], p["moncfg"], self.cell)
         return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks,
-                            self.masks == "agree")
+                            self.masks == "agree", self.mask_cells)
 
     def params_tree(self):
         if self.is_oracle:
@@ -223,8 +226,28 @@ def class_agreement(params, feat2d, classes, size: int):
     return upsample_masks(own - other, size) > 0
 
 
+def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
+                 least_px: float, share: float = 0.25):
+    """f32[K, G, G]: where each mask bool[K, S, S] lies on the map by a z-depth image f32[S, S]
+    seen at `pose` (start frame): the cells holding at least `share` of the mask's densest
+    cell's pixels, for a mask of at least `least_px` pixels (edge pixels take the depth of
+    what lies behind, so the sparse cells are left out)."""
+    from escape_jax.geometry import pixel_cells
+
+    cells, on = pixel_cells(depth, pose[:2], pose[2], pose[3], sim.fov_deg, sim.camera_height,
+                            grid, cell, jnp.zeros(2))
+
+    def one(mask):
+        counts = jnp.zeros(grid * grid).at[cells.reshape(-1)].add((mask & on).reshape(-1))
+        keep = (counts >= share * counts.max()) & (counts > 0) & (mask.sum() >= least_px)
+        return keep.reshape(grid, grid).astype(jnp.float32)
+
+    return jax.vmap(one)(masks)
+
+
 @functools.lru_cache(maxsize=None)
-def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agree: bool):
+def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agree: bool,
+                 mask_cells: bool = False):
     from escape_jax import mapping
 
     size = sim.resolution
@@ -245,8 +268,15 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
             if agree:
                 masks &= class_agreement(params["mapping"], out.feat2d,
                                          jnp.maximum(classes, 0), size)
-        return mem, _summary(probs, classes, masks,
-                             manipulable(params["monitor"], frame.rgb, probs, pose))
+        view = _summary(probs, classes, masks,
+                        manipulable(params["monitor"], frame.rgb, probs, pose))
+        if mask_cells:
+            from escape_jax.model.depth import expected_depth
+            depth = expected_depth(out.depth_logits, mcfg, size)
+            seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell,
+                                20.0 * size * size / 90000.0)
+            view = view.replace(class_map=jnp.maximum(view.class_map, seen))
+        return mem, view
 
     return _batched(one)
 
@@ -305,7 +335,7 @@ def check_film(perception_dir=None) -> None:
 
 
 def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
-         masks: str = "grounding") -> Perception:
+         masks: str = "grounding", mask_cells: bool = False) -> Perception:
     """A source by name; escape, gt-masks and film load the shipped (or given) checkpoints
     (film's must have a depth head and class vectors: `check_film`). `masks` is escape's mask
     rule."""
@@ -324,7 +354,7 @@ def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
     monparams, moncfg = load_monitor(monitor_dir)
     return Perception(name, sim, mcfg.grid_size, mcfg.cell,
                       {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg},
-                      masks)
+                      masks, mask_cells)
 
 
 def numpy_view(view: View) -> View:

@@ -39,6 +39,7 @@ class EvalConfig:
     parser_dir: str | None = None
     policy: dict | None = None          # PolicyConfig overrides (`--policy-set KEY=VALUE`)
     masks: str = "grounding"            # escape's mask rule (agent/perception.MASK_RULES)
+    mask_cells: bool = False            # escape: masks lifted by predicted depth mark targets
 
     def policy_config(self, grid: int, cell: float):
         """The policy's settings: the defaults on the perception's grid, then `policy`."""
@@ -77,6 +78,9 @@ class EvalConfig:
         from escape_jax.agent.perception import MASK_RULES
         if self.masks not in MASK_RULES:
             raise UserError(f"--masks must be one of {', '.join(MASK_RULES)}, got {self.masks!r}")
+        if self.mask_cells and self.perception not in ("escape", "gt-masks"):
+            raise UserError(f"--mask-cells lifts the masks with escape's predicted depth; "
+                            f"--perception {self.perception} has none")
         if self.masks != "grounding" and self.perception != "escape":
             raise UserError(f"--masks {self.masks} is a rule for escape's own masks; "
                             f"--perception {self.perception} has its own")
@@ -90,6 +94,7 @@ class EvalConfig:
         tag += "" if self.aep else "-noaep"
         tag += "".join(f"-{k}{v}" for k, v in sorted((self.policy or {}).items()))
         tag += "" if self.masks == "grounding" else f"-masks{self.masks}"
+        tag += "-maskcells" if self.mask_cells else ""
         tag += f"-s{self.seed}" + (f"-n{self.episodes}" if self.episodes else "")
         return Path("runs/evaluate") / tag
 
@@ -182,7 +187,8 @@ def main(cfg: EvalConfig, out=None, batch: int = 1, shard=(0, 1), resume: bool =
         done += more
     seen = {l["id"] for l in done}
     todo = [s for s in chosen if s.id not in seen]
-    source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir, cfg.masks)
+    source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir, cfg.masks,
+                    cfg.mask_cells)
     expert = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
     lines = list(done)
     t0 = time.time()

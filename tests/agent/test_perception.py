@@ -57,3 +57,29 @@ def test_a_mask_rule_is_escape_s_alone_and_needs_class_vectors(params):  # noqa:
                        masks="agree")
     with pytest.raises(UserError, match="class_embed=False"):
         src.step(src.init(1), None, POSES[:1], np.ones(1, bool), np.zeros((1, 3), int), None)
+
+
+def test_a_mask_lifted_by_depth_marks_the_cells_it_lies_on():
+    g, cell, s = 40, 0.25, CFG.resolution
+    mask = np.zeros((2, s, s), bool)
+    mask[0, s // 2 - 4:s // 2 + 4, s // 2 - 4:s // 2 + 4] = True    # 64 pixels, ahead
+    mask[1, 0, 0] = True                                            # one pixel: too small
+    depth = jnp.full((s, s), 2.0)
+    pose = jnp.array([0.0, 0.0, 0.0, 0.0])
+    seen = np.asarray(P.lifted_masks(jnp.asarray(mask), depth, pose, CFG, g, cell, 20.0))
+    assert seen.shape == (2, g, g) and seen[0].any() and not seen[1].any()
+    ix, iz = np.nonzero(seen[0])
+    dist = np.hypot(ix - g // 2, iz - g // 2) * cell
+    assert np.all(np.abs(dist - 2.0) <= 2 * cell)                   # 2 m from the camera
+
+
+def test_mask_cells_add_to_the_class_map_only(params, frames):  # noqa: F811
+    classes = jnp.array([[A, B, C]] * 2, jnp.int32)
+    views = {}
+    for on in (False, True):
+        src = P.Perception("gt-masks", CFG, MCFG.grid_size, MCFG.cell, params, mask_cells=on)
+        _, views[on] = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    assert np.all(views[True].class_map >= views[False].class_map)
+    assert (views[True].class_map[0, 2] > views[False].class_map[0, 2]).any()   # the fridge
+    np.testing.assert_array_equal(views[True].masks, views[False].masks)
+    np.testing.assert_array_equal(views[True].navigable, views[False].navigable)
