@@ -35,6 +35,11 @@ FIELDS = ("task_type", "object_target", "parent_target", "mrecep_target", "toggl
           "object_sliced")
 FAILURES = ("language error", "object not found", "navigation collision", "interaction failure",
             "other")
+# the simulator's error ids by name (sim.actions.Error), lower case: a line's interaction_errors
+ERROR_NAMES = ("ok", "done", "blocked", "look_up", "look_down", "bad_mask", "far", "not_pickup",
+               "hand_full", "hand_empty", "not_recep", "incompatible", "recep_closed",
+               "not_openable", "already_open", "already_closed", "not_toggle", "already_on",
+               "already_off", "not_sliceable", "already_sliced", "no_knife", "unknown")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -273,6 +278,8 @@ class _Lane:
     acted: int = 0                # interactions that succeeded
     acted_other: int = 0          # ... on an object of none of the classes it meant (the
                                   # subgoal's targets, or the receptacle a search opens)
+    errors: dict = dataclasses.field(default_factory=dict)   # failed interactions by error
+    failed_other: int = 0         # failed interactions whose mask was on another class
 
 
 def failure_category(line: dict) -> str | None:
@@ -371,8 +378,8 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
             if lane.video is not None:
                 lane.video.add(rgb[i], m, view.lane(i), lane.agent.policy)
         acted = _note_acting(lanes, states, frames, masks)
-        states, frames, okd, _ = env.step_batch(states, frames, actions, masks)
-        ok, done = np.array(okd), np.asarray(states.done)
+        states, frames, okd, errs = env.step_batch(states, frames, actions, masks)
+        ok, done, errs = np.array(okd), np.asarray(states.done), np.asarray(errs)
         for i, lane in enumerate(lanes):
             if lane is None:
                 continue
@@ -380,6 +387,10 @@ def run(specs: list, perception, *, language: str = "parser", instructions: str 
             if lane.acting and ok[i]:
                 lane.acted += 1
                 lane.acted_other += int(acted[i] not in lane.agent.policy.acted_on)
+            elif lane.acting:
+                name = ERROR_NAMES[int(errs[i])]
+                lane.errors[name] = lane.errors.get(name, 0) + 1
+                lane.failed_other += int(acted[i] not in lane.agent.policy.acted_on)
             if not done[i]:
                 continue
             s, ts, t, fails = (int(v) for v in final(_lane(states, i), _lane(frames, i),
@@ -486,6 +497,8 @@ def _line(lane: _Lane, s, ts, t, fails, sim_cfg, perception, language, instructi
         "nav_failures": pol.stats["nav_failures"],
         "interaction_failures": pol.stats["interaction_failures"],
         "interactions_done": lane.acted, "interactions_other_class": lane.acted_other,
+        "interaction_errors": dict(sorted(lane.errors.items())),
+        "failed_interactions_other_class": lane.failed_other,
         "searches": pol.stats["searches"], "failures": fails,
         "trusted_plan_after": pol.stats.get("trusted_after"),
         "near_checks_after": pol.stats.get("near_checks_after"),
@@ -555,8 +568,20 @@ def summarise(lines: Iterable[dict]) -> dict:
     if all("interactions_done" in l for l in lines):
         done = sum(l["interactions_done"] for l in lines)
         other = sum(l["interactions_other_class"] for l in lines) / done if done else 0.0
+    # failed interactions by the simulator's error, and those whose mask was on another class
+    errors = failed_other = None
+    if all("interaction_errors" in l for l in lines):
+        errors = {}
+        for l in lines:
+            for k, v in l["interaction_errors"].items():
+                errors[k] = errors.get(k, 0) + v
+        failed = sum(errors.values())
+        failed_other = (sum(l["failed_interactions_other_class"] for l in lines) / failed
+                        if failed else 0.0)
+        errors = dict(sorted(errors.items()))
     return {"metrics": out, "failures": failures, "episodes": len(lines),
             "not_found_in_view": in_view, "interactions_other_class": other,
+            "interaction_errors": errors, "failed_interactions_other_class": failed_other,
             "parse_accuracy": sum(l["parse_correct"] for l in lines) / n}
 
 

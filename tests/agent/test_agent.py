@@ -50,6 +50,7 @@ def test_the_oracle_agent_solves_every_task_type(runs):
         assert l["success"], l
         assert l["oracle"] and l["ended_by"] == "stop" and l["failure"] is None
         assert l["goal_satisfied"] == l["goal_total"] and l["subgoals_done"] == l["subgoals_total"]
+        assert sum(l["interaction_errors"].values()) == l["interaction_failures"]
 
 
 def test_a_batched_run_gives_each_episode_the_actions_of_a_run_alone(runs):

@@ -18,7 +18,8 @@ FIELDS = {"id", "split", "task_id", "ann_index", "floor_plan", "task_type", "ins
           "expert_length_ours", "expert_success_ours", "parse_correct", "parse", "parse_error",
           "subgoals_done", "subgoals_total", "ended_by", "target_seen", "target_in_view",
           "target_in_view_steps", "target_best_prob", "nav_failures", "interaction_failures",
-          "interactions_done", "interactions_other_class",
+          "interactions_done", "interactions_other_class", "interaction_errors",
+          "failed_interactions_other_class",
           "searches", "trusted_plan_after", "near_checks_after", "failures", "seconds",
           "actions", "failure"}
 
@@ -54,6 +55,9 @@ def test_every_episode_has_a_line_with_every_field(full):
         assert line["oracle"] and line["split"] == "two.jsonl.gz" and line["expert_length"] > 0
         assert line["expert_length_ours"] > 0 and len(line["actions"]) == line["steps"] + (
             line["actions"].endswith("X"))
+        # every failed interaction has its simulator error (the policy counts the same ones)
+        assert sum(line["interaction_errors"].values()) == line["interaction_failures"]
+        assert line["failed_interactions_other_class"] <= line["interaction_failures"]
         if line["success"]:        # it acted on its last target: that target was in view
             assert line["target_in_view"] and 0 < line["target_in_view_steps"] <= line["steps"]
             assert line["interactions_done"] >= 1                # with the true masks, on the
@@ -182,3 +186,9 @@ def test_selection_is_even_and_shards_partition_it():
     parts = [E.select(specs, 5, (i, 2)) for i in range(2)]
     assert sorted(parts[0] + parts[1]) == E.select(specs, 5)
     assert E.episode_seed(0, "a") == E.episode_seed(0, "a") != E.episode_seed(1, "a")
+
+
+def test_error_names_follow_the_simulator():
+    from escape_jax.sim.actions import Error
+
+    assert E.ERROR_NAMES == tuple(e.name.lower() for e in Error)
