@@ -247,7 +247,7 @@ def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
 
 @functools.lru_cache(maxsize=None)
 def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agree: bool,
-                 mask_cells: bool = False):
+                 mask_cells: bool):
     from escape_jax import mapping
 
     size = sim.resolution
@@ -255,6 +255,9 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
     if agree and not mcfg.class_embed:
         raise UserError("masks=agree reads the 2D class vectors: the perception checkpoint "
                         "has class_embed=False")
+    if mask_cells and not mcfg.depth_bins:
+        raise UserError("mask_cells lifts the masks by the depth head: the perception "
+                        "checkpoint has depth_bins=0")
 
     def one(params, mem, frame, pose, classes):
         mem, out = mapping.mapping_step(params["mapping"], mem,
@@ -270,11 +273,12 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
                                          jnp.maximum(classes, 0), size)
         view = _summary(probs, classes, masks,
                         manipulable(params["monitor"], frame.rgb, probs, pose))
-        if mask_cells:
+        if mask_cells:                   # as small a mask as the policy acts on
+            from escape_jax.agent.policy import PolicyConfig
             from escape_jax.model.depth import expected_depth
             depth = expected_depth(out.depth_logits, mcfg, size)
             seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell,
-                                20.0 * size * size / 90000.0)
+                                PolicyConfig().least_mask_px(size * size))
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))
         return mem, view
 

@@ -1,4 +1,7 @@
-"""Escape's mask rules: `masks="agree"` keeps the grounding pixels the frame's 2D classes back."""
+"""Escape's mask switches: `masks="agree"` keeps the grounding pixels the frame's 2D classes
+back; `mask_cells` marks the cells a mask lies on by the predicted depth."""
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -10,7 +13,7 @@ from escape_jax import mapping
 from escape_jax.agent import perception as P
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
-from tests.agent.test_film import MONCFG, POSES, frames, params  # noqa: F401 (fixtures)
+from tests.agent.test_film import POSES, forced, frames, params  # noqa: F401 (fixtures)
 from tests.sim.helpers import CFG
 
 MCFG = MappingConfig.tiny(depth_bins=8, class_embed=True)
@@ -57,6 +60,9 @@ def test_a_mask_rule_is_escape_s_alone_and_needs_class_vectors(params):  # noqa:
                        masks="agree")
     with pytest.raises(UserError, match="class_embed=False"):
         src.step(src.init(1), None, POSES[:1], np.ones(1, bool), np.zeros((1, 3), int), None)
+    src = dataclasses.replace(src, masks="grounding", mask_cells=True)
+    with pytest.raises(UserError, match="depth_bins=0"):
+        src.step(src.init(1), None, POSES[:1], np.ones(1, bool), np.zeros((1, 3), int), None)
 
 
 def test_a_mask_lifted_by_depth_marks_the_cells_it_lies_on():
@@ -75,9 +81,10 @@ def test_a_mask_lifted_by_depth_marks_the_cells_it_lies_on():
 
 def test_mask_cells_add_to_the_class_map_only(params, frames):  # noqa: F811
     classes = jnp.array([[A, B, C]] * 2, jnp.int32)
+    near = {**params, "mapping": forced(params["mapping"], 1.0, -1.0, depth_bin=1)}  # 1.5 m
     views = {}
     for on in (False, True):
-        src = P.Perception("gt-masks", CFG, MCFG.grid_size, MCFG.cell, params, mask_cells=on)
+        src = P.Perception("gt-masks", CFG, MCFG.grid_size, MCFG.cell, near, mask_cells=on)
         _, views[on] = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
     assert np.all(views[True].class_map >= views[False].class_map)
     assert (views[True].class_map[0, 2] > views[False].class_map[0, 2]).any()   # the fridge
