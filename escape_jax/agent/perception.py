@@ -14,6 +14,8 @@ transferred to the host once per step and holds only what a policy reads:
   class_map  f32[B, K, G, G] the asked classes' map probabilities
   masks      bool[B, K, H, W] the asked classes' interaction masks at the frame's resolution
   manipulable f32[B, 87]     the monitor's "manipulable here" probabilities
+  depth      f16[B, H, W]    the frame's z-depth in metres as the source sees it (predicted by
+                             the depth head; the oracle's true one; NaN without a depth head)
 
 Sources (`--perception`):
   escape    ESCAPE itself: `mapping_step` over the Memory pytree, masks from memory-driven
@@ -68,15 +70,16 @@ class View:
     class_map: Any
     masks: Any
     manipulable: Any
+    depth: Any
 
     def lane(self, i: int) -> "View":
         """One episode's view (host arrays)."""
         return jax.tree.map(lambda a: a[i], self)
 
 
-def _summary(probs, classes, masks, manip) -> View:
+def _summary(probs, classes, masks, manip, depth) -> View:
     """One lane's View from its map probabilities f32[G, G, 87], asked classes i32[K], masks
-    bool[K, H, W] and manipulable f32[87]."""
+    bool[K, H, W], manipulable f32[87] and z-depth f32[H, W] (None: no depth, NaN)."""
     on = probs > THRESHOLD
     floor = on[..., cat.FLOOR_CLASS]
     others = jnp.any(on.at[..., cat.FLOOR_CLASS].set(False), -1)
@@ -84,8 +87,11 @@ def _summary(probs, classes, masks, manip) -> View:
     top = jnp.where(jnp.any(on, -1), best, 255).astype(jnp.uint8)
     asked = classes >= 0
     cmap = jnp.moveaxis(probs[..., jnp.maximum(classes, 0)], -1, 0) * asked[:, None, None]
+    if depth is None:
+        depth = jnp.full(masks.shape[1:], jnp.nan)
     return View(navigable=floor & ~others, obstacle=others, top=top, class_map=cmap,
-                masks=masks & asked[:, None, None], manipulable=manip)
+                masks=masks & asked[:, None, None], manipulable=manip,
+                depth=depth.astype(jnp.float16))
 
 
 def _true_masks(semantic, classes):
@@ -177,7 +183,7 @@ def _oracle_step(sim: SimConfig, cell: float):
         m = lift_frame(m, frame.semantic, frame.instance, frame.depth, pose, sim, cell)
         manip = monitor_label(world, frame.instance, sim).astype(jnp.float32)
         return m, _summary(m.astype(jnp.float32), classes,
-                           _true_masks(frame.semantic, classes), manip)
+                           _true_masks(frame.semantic, classes), manip, frame.depth)
 
     def step(params, state, frames, poses, last_ok, classes, world):
         del params, last_ok
@@ -249,6 +255,7 @@ def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
 def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agree: bool,
                  mask_cells: bool):
     from escape_jax import mapping
+    from escape_jax.model.depth import expected_depth
 
     size = sim.resolution
     manipulable = _manipulable(moncfg, cell)
@@ -271,12 +278,11 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
             if agree:
                 masks &= class_agreement(params["mapping"], out.feat2d,
                                          jnp.maximum(classes, 0), size)
+        depth = None if out.depth_logits is None else expected_depth(out.depth_logits, mcfg, size)
         view = _summary(probs, classes, masks,
-                        manipulable(params["monitor"], frame.rgb, probs, pose))
+                        manipulable(params["monitor"], frame.rgb, probs, pose), depth)
         if mask_cells:                   # as small a mask as the policy acts on
             from escape_jax.agent.policy import PolicyConfig
-            from escape_jax.model.depth import expected_depth
-            depth = expected_depth(out.depth_logits, mcfg, size)
             seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell,
                                 PolicyConfig().least_mask_px(size * size))
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))
@@ -314,7 +320,7 @@ def _film_step(sim: SimConfig, mcfg, moncfg, cell: float):
         m = lift_frame(m, semantic, jnp.where(lifted, 0, -1), depth, pose, sim, cell)
         probs = m.astype(jnp.float32)
         return m, _summary(probs, classes, logits[jnp.maximum(classes, 0)] > 0,
-                           manipulable(params["monitor"], frame.rgb, probs, pose))
+                           manipulable(params["monitor"], frame.rgb, probs, pose), depth)
 
     return _batched(one)
 

@@ -93,6 +93,8 @@ class PolicyConfig:
     sway_after: int = 2           # routes dropped before a MoveAhead: read the map near only
     check_ahead: int = 3          # ... for the route's first MoveAheads (the cells seen best)
     target_threshold: float = 0.3  # a target cell: its map probability above this
+    act_within: float = 0.0       # metres: act only on a mask whose median depth is within
+                                  # this (0: off; the simulator's reach is 1.5 m)
     horizon_min: int = -30
     horizon_max: int = 60
 
@@ -103,6 +105,8 @@ class PolicyConfig:
     def __post_init__(self):
         if not 0.0 < self.target_threshold < 1.0:
             raise ValueError(f"target_threshold must lie in (0, 1), got {self.target_threshold}")
+        if self.act_within < 0:
+            raise ValueError(f"act_within must be >= 0 (0: off), got {self.act_within}")
         if self.grid < 8 or self.cell <= 0 or self.reach <= 0:
             raise ValueError(f"grid >= 8, cell > 0 and reach > 0 needed; got {self.grid}, "
                              f"{self.cell}, {self.reach}")
@@ -223,7 +227,7 @@ class Policy:
             self._check_search(view)
         action, classes, kind = self._interaction()
         mask = self._mask(view, classes)
-        if mask is not None and self._may_interact(view, classes):
+        if mask is not None and self._may_interact(view, classes) and self._near(view, mask):
             self.acted_cell = self._cell_under(view, classes, mask)
             self.acted_on = tuple(classes)
             return self._issue(action, mask, kind)
@@ -281,6 +285,15 @@ class Policy:
         if not self.cfg.aep or self.mode == "scan":
             return False
         return any(view.manipulable[c] > THRESHOLD for c in classes if c >= 0)
+
+    def _near(self, view, mask) -> bool:
+        """The mask's object is within `act_within` by the View's depth (always, when off)."""
+        if self.cfg.act_within <= 0:
+            return True
+        d = float(np.median(view.depth[mask].astype(np.float32)))
+        if np.isnan(d):
+            raise ValueError("act_within reads the View's depth: this perception has none")
+        return d <= self.cfg.act_within
 
     def _target_cells(self, view):
         if self.search is not None:

@@ -13,6 +13,7 @@ from escape_jax import mapping
 from escape_jax.agent import perception as P
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
+from escape_jax.model.depth import bin_centres
 from tests.agent.test_film import POSES, forced, frames, params  # noqa: F401 (fixtures)
 from tests.sim.helpers import CFG
 
@@ -81,7 +82,7 @@ def test_a_mask_lifted_by_depth_marks_the_cells_it_lies_on():
 
 def test_mask_cells_add_to_the_class_map_only(params, frames):  # noqa: F811
     classes = jnp.array([[A, B, C]] * 2, jnp.int32)
-    near = {**params, "mapping": forced(params["mapping"], 1.0, -1.0, depth_bin=1)}  # 1.5 m
+    near = {**params, "mapping": forced(params["mapping"], 1.0, -1.0, depth_bin=1)}  # 1.1 m
     views = {}
     for on in (False, True):
         src = P.Perception("gt-masks", CFG, MCFG.grid_size, MCFG.cell, near, mask_cells=on)
@@ -90,3 +91,21 @@ def test_mask_cells_add_to_the_class_map_only(params, frames):  # noqa: F811
     assert (views[True].class_map[0, 2] > views[False].class_map[0, 2]).any()   # the fridge
     np.testing.assert_array_equal(views[True].masks, views[False].masks)
     np.testing.assert_array_equal(views[True].navigable, views[False].navigable)
+
+
+def test_the_view_holds_each_source_s_depth(params, frames):  # noqa: F811
+    classes = jnp.array([[A, B, C]] * 2, jnp.int32)
+    oracle = P.Perception("oracle", CFG)
+    _, view = oracle.step(oracle.init(2), frames, POSES, np.ones(2, bool), classes, _worlds())
+    np.testing.assert_array_equal(view.depth, np.asarray(frames.depth).astype(np.float16))
+    near = {**params, "mapping": forced(params["mapping"], 1.0, -1.0, depth_bin=1)}
+    src = P.Perception("escape", CFG, MCFG.grid_size, MCFG.cell, near)
+    _, view = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    assert view.depth.dtype == np.float16
+    np.testing.assert_allclose(view.depth, bin_centres(MCFG)[1], atol=0.01)  # the forced bin
+
+
+def _worlds():
+    from tests.sim.helpers import kitchen_state
+    states = [kitchen_state()[0], kitchen_state((1.5, 2.0), yaw=90, horizon=0)[0]]
+    return jax.tree.map(lambda *x: jnp.stack(x), *states)

@@ -12,9 +12,9 @@ G, S = 24, 60
 APPLE, COUNTER, FLOOR = cat.CLASS_ID["Apple"], cat.CLASS_ID["CounterTop"], cat.FLOOR_CLASS
 
 
-def view(policy, floor=None, target_cells=(), manip=(), mask=None, prob=1.0):
+def view(policy, floor=None, target_cells=(), manip=(), mask=None, prob=1.0, depth=1.0):
     """A View holding what `policy` asked for: Apple cells (probability `prob`) in the
-    target's map slot."""
+    target's map slot, everything `depth` metres away."""
     asked = policy.wants()
     nav = np.zeros((G, G), bool) if floor is None else floor
     top = np.where(nav, FLOOR, 255).astype(np.uint8)
@@ -30,7 +30,8 @@ def view(policy, floor=None, target_cells=(), manip=(), mask=None, prob=1.0):
     m = np.zeros(cat.NUM_CLASSES, np.float32)
     m[list(manip)] = 1.0
     return View(navigable=nav & (top == FLOOR), obstacle=(top != 255) & (top != FLOOR),
-                top=top, class_map=cmap, masks=masks, manipulable=m)
+                top=top, class_map=cmap, masks=masks, manipulable=m,
+                depth=np.full((S, S), depth, np.float16))
 
 
 def room():
@@ -103,6 +104,22 @@ def test_a_mapped_target_is_approached_then_faced_and_acted_on():
     assert np.hypot(c[0] - 12, c[1] - 18) <= 4      # within 1 m of the target cell
     p.observe(True)
     assert p.k == 1 and p.subgoal() == ("PutObject", "CounterTop")
+
+
+def test_with_act_within_a_mask_too_far_away_is_not_acted_on():
+    for depth, acts in ((3.0, False), (1.2, True)):
+        p = policy(act_within=1.5)
+        steps(p, 8, floor=room())
+        p.observe(True)
+        action, _ = p.decide(view(p, floor=room(), manip=[APPLE], mask=blob(), depth=depth))
+        assert (action == "PickupObject") == acts, depth
+    p = policy(act_within=1.5)
+    steps(p, 8, floor=room())
+    p.observe(True)
+    with pytest.raises(ValueError, match="has none"):
+        p.decide(view(p, floor=room(), manip=[APPLE], mask=blob(), depth=np.nan))
+    with pytest.raises(ValueError, match="act_within"):
+        PolicyConfig(act_within=-1.0)
 
 
 def test_a_failed_interaction_is_not_retried_from_the_same_cell():
