@@ -265,6 +265,9 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
     if mask_cells and not mcfg.depth_bins:
         raise UserError("mask_cells lifts the masks by the depth head: the perception "
                         "checkpoint has depth_bins=0")
+    if mask_cells:                       # as small a mask as the default policy acts on
+        from escape_jax.agent.policy import PolicyConfig
+        least_px = PolicyConfig().least_mask_px(size * size)
 
     def one(params, mem, frame, pose, classes):
         mem, out = mapping.mapping_step(params["mapping"], mem,
@@ -281,10 +284,8 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
         depth = None if out.depth_logits is None else expected_depth(out.depth_logits, mcfg, size)
         view = _summary(probs, classes, masks,
                         manipulable(params["monitor"], frame.rgb, probs, pose), depth)
-        if mask_cells:                   # as small a mask as the policy acts on
-            from escape_jax.agent.policy import PolicyConfig
-            seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell,
-                                PolicyConfig().least_mask_px(size * size))
+        if mask_cells:
+            seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell, least_px)
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))
         return mem, view
 

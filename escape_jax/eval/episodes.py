@@ -26,6 +26,7 @@ import numpy as np
 
 from escape_jax import categories as cat
 from escape_jax.errors import UserError
+from escape_jax.sim.actions import Error
 
 CODES = {"MoveAhead_25": "M", "RotateLeft_90": "L", "RotateRight_90": "R", "LookUp_15": "U",
          "LookDown_15": "D", "PickupObject": "P", "PutObject": "T", "OpenObject": "O",
@@ -35,11 +36,8 @@ FIELDS = ("task_type", "object_target", "parent_target", "mrecep_target", "toggl
           "object_sliced")
 FAILURES = ("language error", "object not found", "navigation collision", "interaction failure",
             "other")
-# the simulator's error ids by name (sim.actions.Error), lower case: a line's interaction_errors
-ERROR_NAMES = ("ok", "done", "blocked", "look_up", "look_down", "bad_mask", "far", "not_pickup",
-               "hand_full", "hand_empty", "not_recep", "incompatible", "recep_closed",
-               "not_openable", "already_open", "already_closed", "not_toggle", "already_on",
-               "already_off", "not_sliceable", "already_sliced", "no_knife", "unknown")
+# the simulator's error ids by name, lower case (sim.actions.Error): a line's interaction_errors
+ERROR_NAMES = tuple(e.name.lower() for e in Error)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -31,10 +31,15 @@ def params():
             "monitor": compiled_monitor(MONCFG)[2](0).params, "moncfg": MONCFG}
 
 
+def worlds():
+    """The batched world states of the two frames POSES describe."""
+    states = [kitchen_state()[0], kitchen_state((1.5, 2.0), yaw=90, horizon=0)[0]]
+    return jax.tree.map(lambda *x: jnp.stack(x), *states)
+
+
 @pytest.fixture(scope="module")
 def frames():
-    states = [kitchen_state()[0], kitchen_state((1.5, 2.0), yaw=90, horizon=0)[0]]
-    return Env(CFG).render_batch(jax.tree.map(lambda *x: jnp.stack(x), *states))
+    return Env(CFG).render_batch(worlds())
 
 
 def source(params, mapping_params=None):

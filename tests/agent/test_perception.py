@@ -14,7 +14,7 @@ from escape_jax.agent import perception as P
 from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.depth import bin_centres
-from tests.agent.test_film import POSES, forced, frames, params  # noqa: F401 (fixtures)
+from tests.agent.test_film import POSES, forced, frames, params, worlds  # noqa: F401
 from tests.sim.helpers import CFG
 
 MCFG = MappingConfig.tiny(depth_bins=8, class_embed=True)
@@ -96,16 +96,10 @@ def test_mask_cells_add_to_the_class_map_only(params, frames):  # noqa: F811
 def test_the_view_holds_each_source_s_depth(params, frames):  # noqa: F811
     classes = jnp.array([[A, B, C]] * 2, jnp.int32)
     oracle = P.Perception("oracle", CFG)
-    _, view = oracle.step(oracle.init(2), frames, POSES, np.ones(2, bool), classes, _worlds())
+    _, view = oracle.step(oracle.init(2), frames, POSES, np.ones(2, bool), classes, worlds())
     np.testing.assert_array_equal(view.depth, np.asarray(frames.depth).astype(np.float16))
     near = {**params, "mapping": forced(params["mapping"], 1.0, -1.0, depth_bin=1)}
     src = P.Perception("escape", CFG, MCFG.grid_size, MCFG.cell, near)
     _, view = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
     assert view.depth.dtype == np.float16
     np.testing.assert_allclose(view.depth, bin_centres(MCFG)[1], atol=0.01)  # the forced bin
-
-
-def _worlds():
-    from tests.sim.helpers import kitchen_state
-    states = [kitchen_state()[0], kitchen_state((1.5, 2.0), yaw=90, horizon=0)[0]]
-    return jax.tree.map(lambda *x: jnp.stack(x), *states)
