@@ -38,7 +38,7 @@ def per_class(params, mcfg, data: str, n: int, frames: int = 32) -> list[dict]:
                              labeller)
         mem, outs = scan(params, mapping.init_memory(params, mcfg, (0.0, 0.0)),
                          jnp.asarray(w["rgb"][0]), jnp.asarray(w["pose"][0]))
-        ev.append(np.asarray(class_evidence(mem.evidence, cat.NUM_CLASSES)).reshape(
+        ev.append(np.asarray(class_evidence(mem.evidence, mcfg)).reshape(
             -1, cat.NUM_CLASSES))
         lo.append(np.asarray(outs.map_logits[-1]).reshape(-1, cat.NUM_CLASSES))
         la.append(np.asarray(w["map_label"][0, -1]).reshape(-1, cat.NUM_CLASSES))

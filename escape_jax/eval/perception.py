@@ -2,7 +2,9 @@
 
 * Map mIoU: the predicted 87-class map (sigmoid > 0.5) against the cumulative map label, over
   every cell of every evaluated frame; IoU per class from the summed intersections and unions,
-  averaged over the classes that occur (union > 0).
+  averaged over the classes that occur (union > 0): a class predicted where it is never
+  labelled counts as an IoU of 0 (`map_false_classes` says how many of the `map_classes`
+  scored are such).
   Per group of classes (small pickupable objects, large furniture and receptacles, fixtures,
   Floor, Other = walls and the rest): the mIoU over the group's classes and its recall, the
   share of its labelled cells predicted (`group_scores`): the agent looks for small objects.
@@ -162,6 +164,8 @@ def evaluate_perception(params, mcfg: MappingConfig, data: str, frames: int = 32
             "depth_absrel": float(rel / pixels) if has_depth else None,
             "depth_delta1": float(close / pixels) if has_depth else None,
             **group_scores(acc[0], acc[1], acc[5]),
+            "map_classes": int(np.sum(acc[1] > 0)),
+            "map_false_classes": int(np.sum((acc[1] > 0) & (acc[5] == 0))),
             "n": n, "frames": frames, "control": control, "source": source}
 
 

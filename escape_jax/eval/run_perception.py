@@ -125,6 +125,7 @@ def main(split: str, data=None, layouts=None, limit: int | None = PERCEPTION_TRA
     names = [("map_miou", "mIoU"), ("image_miou", "mIoU"), ("floor_iou", "IoU")]
     names += [(k, "mIoU" if k.startswith("map_miou_") else "fraction")
               for k in res if k.startswith(("map_miou_", "map_recall_"))]
+    names += [("map_classes", "classes"), ("map_false_classes", "classes")]
     if res["depth_absrel"] is not None:
         names += [("depth_absrel", "AbsRel"), ("depth_delta1", "fraction")]
     lines = [{"name": name, "split": split_name, "value": res[name], "unit": unit,

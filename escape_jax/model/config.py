@@ -88,6 +88,12 @@ class MappingConfig:
                                    # the cell (a probe in view and not hidden) instead of the
                                    # running maximum: a surface smeared along each ray in a
                                    # different direction from each viewpoint averages out
+    lift_share: bool = False       # the evidence read is the running maximum times the class's
+                                   # share of all the evidence the cell has had (summed over
+                                   # frames): a class one frame misread into a cell that
+                                   # others show as something else fades (FILM's map with a
+                                   # share rule: dev_unseen map mIoU 0.094 -> 0.119,
+                                   # benchmarks/map_votes.py)
     lift_width: float = 0.0        # > 0: a lift probe's depth weight is a triangle of this
                                    # half-width (metres) around its pixel's expected depth
                                    # (FILM's point depth) instead of the predicted share of
@@ -163,6 +169,9 @@ class MappingConfig:
                                 or self.lift_columns > 1):
             raise UserError("lift_splat puts pixels in cells; lift_mean, lift_width, "
                             "lift_heights and lift_columns shape the probes it does not use")
+        if self.lift_share and self.lift_mean:
+            raise UserError("lift_share and lift_mean are two ways to accumulate the evidence; "
+                            "set one")
         if self.lift_width < 0:
             raise UserError(f"lift_width must be >= 0 metres, got {self.lift_width}")
         if self.depth_evidence and not self.ome_geometry:

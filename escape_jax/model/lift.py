@@ -23,7 +23,9 @@ resized class masks is put in the cell its expected depth places it in (`splat_e
 the map label's own lifting), and a cell takes the most any of its pixels shows.
 
 The memory keeps the running maximum E_t = max(E_{t-1}, e_t) (the map label is cumulative in
-the same way; with `lift_mean`, the mean of e over the frames that saw the cell) and the map
+the same way; with `lift_mean`, the mean of e over the frames that saw the cell; with
+`lift_share`, E_t times each class's share of the sum of e over frames, so that one frame's
+misread pixel in a cell that other frames show as something else fades) and the map
 head adds a per-class affine reading of E plus a zero-initialised class-mixing term (Floor
 only where nothing else was seen). Black frames give the same class probabilities everywhere
 and no depth contrast, so E then carries no layout: the control stays honest. Gradients of
@@ -99,23 +101,34 @@ def lift_cells(probe_uv, probe_depth, dist, cfg: MappingConfig, margin: float):
 
 
 def evidence_channels(cfg: MappingConfig) -> int:
-    """Channels of `Memory.evidence`: the 87 classes, and with `lift_mean` the running count of
-    frames that saw the cell (the mean's denominator) last."""
-    return cfg.num_classes + (1 if cfg.lift_mean else 0)
+    """Channels of `Memory.evidence`: the 87 classes' running maximum; with `lift_mean` the
+    running count of frames that saw the cell (the mean's denominator) last; with
+    `lift_share` the 87 classes' running sums and the sum of each frame's strongest class."""
+    k = cfg.num_classes
+    return 2 * k + 1 if cfg.lift_share else k + (1 if cfg.lift_mean else 0)
 
 
-def class_evidence(evidence, num_classes: int) -> jax.Array:
-    """The class channels of `Memory.evidence`, what the readout reads (without `lift_mean`'s
-    count)."""
-    return evidence[..., :num_classes]
+def class_evidence(evidence, cfg: MappingConfig) -> jax.Array:
+    """f32[..., 87]: what the readout reads of `Memory.evidence`: the class channels (without
+    `lift_mean`'s count); with `lift_share`, the running maximum times the class's share of
+    the cell's evidence (0 where it has none)."""
+    k = cfg.num_classes
+    if not cfg.lift_share:
+        return evidence[..., :k]
+    total = evidence[..., 2 * k:]
+    share = evidence[..., k:2 * k] / jnp.maximum(total, 1e-6)
+    return evidence[..., :k] * jnp.where(total > 1e-6, share, 0.0)
 
 
 def accumulate(prev, now, seen, cfg: MappingConfig):
     """The memory's evidence after a frame: prev f32[N, evidence_channels]; now f32[N, 87]
     this frame's `e`; seen f32[N] how much the frame saw of each cell (`lift_mean` only)."""
+    k = cfg.num_classes
+    if cfg.lift_share:
+        return jnp.concatenate([jnp.maximum(prev[:, :k], now), prev[:, k:2 * k] + now,
+                                prev[:, 2 * k:] + jnp.max(now, -1, keepdims=True)], -1)
     if not cfg.lift_mean:
         return jnp.maximum(prev, now)
-    k = cfg.num_classes
     count = prev[:, k] + seen
     mean = (prev[:, :k] * prev[:, k:] + now) / jnp.maximum(count, 1e-6)[:, None]
     return jnp.concatenate([jnp.where(count[:, None] > 1e-6, mean, 0.0), count[:, None]], -1)
@@ -131,7 +144,7 @@ class LiftReadout(nn.Module):
     @nn.compact
     def __call__(self, evidence):
         k = self.cfg.num_classes
-        evidence = class_evidence(evidence, k)
+        evidence = class_evidence(evidence, self.cfg)
         gain = self.param("gain", nn.initializers.constant(LIFT_GAIN), (k,))
         bias = self.param("bias", nn.initializers.zeros, (k,))
         mix = nn.Dense(k, kernel_init=nn.initializers.zeros, use_bias=False, name="mix")

@@ -39,10 +39,10 @@ from escape_jax.train.checkpoint import save_params
 AT = (8, 16, 32)        # frames (counted from 1) at which the scanned memory is read
 
 
-def readout_offset(params, evidence, logits):
+def readout_offset(params, evidence, logits, mcfg):
     """The map logits without the lift readout's affine part (its class mixing stays in)."""
     r = params["params"]["lift_readout"]
-    return logits - class_evidence(evidence, r["gain"].shape[0]) * r["gain"] - r["bias"]
+    return logits - class_evidence(evidence, mcfg) * r["gain"] - r["bias"]
 
 
 def _evidence_scan():
@@ -78,9 +78,8 @@ def lift_statistics(params, mcfg, data, trajectories: int, frames: int = max(AT)
             mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
             logits, ev = scan(params, mem, jnp.asarray(w["rgb"][0]), jnp.asarray(w["pose"][0]))
             for t in sorted({min(a, rec.length + 1) - 1 for a in AT}):
-                e = np.asarray(class_evidence(ev[t], mcfg.num_classes)).reshape(
-                    -1, mcfg.num_classes)
-                off = np.asarray(readout_offset(params, ev[t], logits[t]))
+                e = np.asarray(class_evidence(ev[t], mcfg)).reshape(-1, mcfg.num_classes)
+                off = np.asarray(readout_offset(params, ev[t], logits[t], mcfg))
                 y = np.asarray(w["map_label"][0, t]).reshape(-1, mcfg.num_classes)
                 keep = (e > 0).any(1) | y.any(1)
                 for acc, a in zip(rows, (e, off.reshape(e.shape), y)):
@@ -146,11 +145,14 @@ def iou_bias(evidence, offset, label, gain, bias) -> np.ndarray:
 
 
 def readout_miou(evidence, offset, label, gain, bias) -> float:
-    """Mean IoU over the classes present of (offset + gain * E + bias > 0) on the rows."""
+    """Mean IoU of (offset + gain * E + bias > 0) on the rows over the classes labelled or
+    predicted (union > 0), as `escape eval perception` scores a map: a class predicted where
+    it never occurs counts as an IoU of 0. (Until 2026-12-24 over the labelled classes only,
+    which could not see a readout's false classes.)"""
     pred = offset + evidence * gain + bias > 0
     inter, union = (pred & label).sum(0), (pred | label).sum(0)
-    present = label.any(0)
-    return float(np.mean(inter[present] / union[present]))
+    ok = union > 0
+    return float(np.mean(inter[ok] / union[ok])) if ok.any() else 0.0
 
 
 def calibrate(src, data, out, trajectories: int = 40, pos_weights=(1.0, 3.0, 10.0),

@@ -11,6 +11,13 @@ records the configs, the data and the step, which is what `escape eval perceptio
 copies the exported perception folder SRC to OUT with mapping switches changed that change no
 parameter (how the lift reads the frame, for instance); a switch that would add, drop or
 reshape a parameter is refused, and the meta records what was switched, from what.
+
+    python -m escape_jax.train.export --switch SRC --image-side DONOR --out OUT [--map-set ...]
+
+also puts DONOR's 2D side (`IMAGE_SIDE`: backbone, pixel head, depth head, class vectors) in
+place of SRC's: the memory then reads the frame through a 2D side trained on longer (the
+FILM-style baseline's later image stages, experiments/film.sh) without a joint stage. Refused
+unless DONOR's 2D side has SRC's configuration and shapes.
 """
 
 from __future__ import annotations
@@ -58,10 +65,44 @@ def export(workdir: str | Path, out: str | Path | None = None, name: str | None 
     raise CheckpointError(f"{workdir}: unknown run kind {meta['kind']!r}")
 
 
-def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None) -> Path:
+# the parameters that read the frame into per-pixel features, class masks and depth, and the
+# MappingConfig fields that shape or give meaning to them
+IMAGE_SIDE = ("backbone", "pixel_head", "depth_head", "grounder/class_embed")
+IMAGE_FIELDS = ("image_size", "fov_deg", "backbone", "width", "num_classes", "mask_dim",
+                "class_embed", "fine_masks", "depth_bins", "depth_max")
+
+
+def _image_side(params, donor, old: MappingConfig) -> dict:
+    """`params` with the 2D side (`IMAGE_SIDE`) of the exported folder `donor`."""
+    from escape_jax import mapping
+    from escape_jax.train.checkpoint import load_params, read_meta
+
+    meta = read_meta(donor)
+    if meta.get("kind") != "perception":
+        raise CheckpointError(f"{donor}: not an exported perception checkpoint")
+    theirs = MappingConfig(**meta["mapping"])
+    diff = [f for f in IMAGE_FIELDS if getattr(theirs, f) != getattr(old, f)]
+    if diff:
+        raise CheckpointError(f"{donor}: its 2D side differs in {', '.join(diff)}")
+    given, _ = load_params(donor, mapping.init_params(0, theirs))
+    new = {**params, "params": dict(params["params"])}
+    for path in IMAGE_SIDE:
+        top, *rest = path.split("/")
+        if top not in given["params"] or top not in new["params"]:
+            raise CheckpointError(f"{donor}: no {path} to take")
+        if rest:
+            new["params"][top] = {**new["params"][top], rest[0]: given["params"][top][rest[0]]}
+        else:
+            new["params"][top] = given["params"][top]
+    return new
+
+
+def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None,
+           image_side: str | Path | None = None) -> Path:
     """Write `out`: the exported perception folder `src` with the mapping switches `sets`
     (field -> value), the parameters bit for bit; refused where the parameters' shapes would
-    change (the switch then needs training, not a copy)."""
+    change (the switch then needs training, not a copy). With `image_side`, that exported
+    folder's 2D side replaces `src`'s (`_image_side`)."""
     import jax
 
     from escape_jax import mapping
@@ -81,6 +122,9 @@ def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None
                               "copied onto an export must leave them as they are")
     params, _ = load_params(src, mapping.init_params(0, old))
     record = {"from": meta.get("name", str(src)), "set": sets}
+    if image_side:
+        params = _image_side(params, image_side, old)
+        record["image_side"] = read_meta(image_side).get("name", str(image_side))
     meta = {**meta, "mapping": dataclasses.asdict(new),
             "switches": [*meta.get("switches", []), record], **({"name": name} if name else {})}
     return save_params(out, params, meta, int(meta.get("step", 0)))
@@ -95,18 +139,25 @@ def main(argv=None) -> int:
     ap.add_argument("--switch", metavar="SRC", default=None,
                     help="an exported perception folder to copy to --out with --map-set switches")
     ap.add_argument("--map-set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--image-side", metavar="DONOR", default=None,
+                    help="with --switch: take the 2D side (backbone, pixel and depth heads, "
+                         "class vectors) from this exported perception folder")
     ap.add_argument("--name", default=None,
                     help="the export's (or --switch copy's) label in run summaries")
     a = ap.parse_args(argv)
     if a.switch:
-        if a.workdirs or not a.out or not a.map_set:
-            ap.error("--switch SRC takes --out and at least one --map-set, and no workdirs")
+        if a.workdirs or not a.out or not (a.map_set or a.image_side):
+            ap.error("--switch SRC takes --out and at least one --map-set (or --image-side), "
+                     "and no workdirs")
         try:
-            out = switch(a.switch, a.out, parse_overrides(MappingConfig, a.map_set), a.name)
+            out = switch(a.switch, a.out, parse_overrides(MappingConfig, a.map_set), a.name,
+                         a.image_side)
         except UserError as e:
             raise SystemExit(f"error: {e}") from None
         print(f"switched {a.switch} -> {out}")
         return 0
+    if a.image_side:
+        ap.error("--image-side goes with --switch SRC")
     if not a.workdirs:
         ap.error("give training workdirs to export (or --switch SRC)")
     if (a.out or a.name) and len(a.workdirs) != 1:

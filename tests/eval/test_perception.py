@@ -64,6 +64,7 @@ def test_perception_and_monitor_evaluation_run(data):
     res = evaluate_perception(params, mcfg, str(data), frames=4, quiet=True)
     assert res["n"] == 2 and 0.0 <= res["map_miou"] <= 1.0 and 0.0 <= res["image_miou"] <= 1.0
     assert 0.0 <= res["map_recall_small"] <= 1.0 and 0.0 <= res["map_recall_floor"] <= 1.0
+    assert 0 <= res["map_false_classes"] <= res["map_classes"] <= 87
     cfg = MonitorTrainConfig.tiny()
     mon = compiled_monitor(cfg)[2](0).params
     sc = monitor_eval(mon, cfg, TrajectoryDataset(data), (params, mcfg), frames=6)
@@ -179,7 +180,8 @@ def test_train_film_then_score_it(data, tmp_path, capsys):
     names = {x["name"] for x in lines}
     groups = {f"map_{m}_{g}" for m in ("miou", "recall")
               for g in ("small", "large", "fixtures", "floor", "other")}
-    assert {"map_miou", "image_miou", "floor_iou", "depth_absrel", "depth_delta1"} | groups == names
+    assert {"map_miou", "image_miou", "floor_iou", "depth_absrel", "depth_delta1",
+            "map_classes", "map_false_classes"} | groups == names
     assert all(x["perception"] == "film" for x in lines)
 
 

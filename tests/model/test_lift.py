@@ -14,7 +14,8 @@ from escape_jax.errors import UserError
 from escape_jax.model.config import MappingConfig
 from escape_jax.model.esm import cell_geometry, lift_probes
 from escape_jax.model.deform_attn import sample_at
-from escape_jax.model.lift import accumulate, cell_evidence, evidence_channels, reachable
+from escape_jax.model.lift import (accumulate, cell_evidence, class_evidence, evidence_channels,
+                                   reachable)
 
 CFG = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True)
 
@@ -146,6 +147,29 @@ def test_lift_mean_averages_over_the_frames_that_saw_the_cell():
                                     mapping.observation(_frame(1), 0.0, 0.0, 0.0, 30.0))
     assert mem.evidence.shape == (16, 16, 88) and float(mem.evidence[..., 87].max()) > 0.5
     assert out.map_logits.shape == (16, 16, 87)
+
+
+def test_lift_share_fades_a_class_other_frames_show_as_something_else():
+    """Cell 0 shows class 0 (at 1.0) in one frame and class 1 (at 0.9) in three: the
+    readout's evidence for class 0 is its maximum 1 times its share 1 / (1 + 3 x 0.9), class
+    1's 0.9 x 2.7 / 3.7.
+    Cell 1 only ever shows class 0 (at 0.5): it keeps 0.5. A cell with no evidence reads 0."""
+    cfg = dataclasses.replace(CFG, lift_share=True)
+    assert evidence_channels(cfg) == 2 * 87 + 1
+    e = jnp.zeros((2, 2 * 87 + 1))
+    e = accumulate(e, jnp.zeros((2, 87)).at[0, 0].set(1.0).at[1, 0].set(0.5), None, cfg)
+    for _ in range(3):
+        e = accumulate(e, jnp.zeros((2, 87)).at[0, 1].set(0.9), None, cfg)
+    read = np.asarray(class_evidence(e, cfg))
+    np.testing.assert_allclose(read[0, :2], [1 / 3.7, 0.9 * 2.7 / 3.7], atol=1e-6)
+    np.testing.assert_allclose(read[1, :2], [0.5, 0.0], atol=1e-6)
+    assert float(np.abs(np.asarray(class_evidence(jnp.zeros((1, 175)), cfg))).max()) == 0.0
+    params = mapping.init_params(0, cfg)
+    mem, out = mapping.mapping_step(params, mapping.init_memory(params, cfg),
+                                    mapping.observation(_frame(1), 0.0, 0.0, 0.0, 30.0))
+    assert mem.evidence.shape == (16, 16, 175) and out.map_logits.shape == (16, 16, 87)
+    with pytest.raises(UserError, match="lift_share and lift_mean"):
+        dataclasses.replace(cfg, lift_mean=True)
 
 
 @pytest.mark.parametrize("switches", [dict(lift_heights=6, lift_winner=True),

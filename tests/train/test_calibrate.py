@@ -45,6 +45,16 @@ def test_the_iou_bias_cuts_where_the_classes_separate():
     np.testing.assert_array_equal(untouched, [0.5, -0.5])   # no positive rows: as given
 
 
+def test_the_held_out_miou_counts_a_class_predicted_where_it_never_occurs():
+    """As the evaluation scores a map: class 0 exact (IoU 1), class 1 never labelled but
+    predicted on one row (IoU 0), class 2 neither (not counted): 0.5."""
+    e = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]], np.float32)
+    y = np.array([[True, False, False], [False, False, False]])
+    off, gain = np.full_like(e, -0.5), np.ones(3)
+    assert readout_miou(e, off, y, gain, np.zeros(3)) == 0.5
+    assert readout_miou(e, off, y, gain, np.array([0.0, -1.0, 0.0])) == 1.0
+
+
 def test_calibrate_changes_only_the_readout_and_records_itself(toy_data, tmp_path):
     params = mapping.init_params(0, LIFT)
     meta = {"kind": "perception", "mapping": dataclasses.asdict(LIFT),

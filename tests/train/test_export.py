@@ -47,3 +47,34 @@ def test_a_switch_that_changes_the_parameters_is_refused(src, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["--switch", str(folder), "--out", str(tmp_path / "out")])   # no --map-set
     assert "at least one --map-set" in capsys.readouterr().err
+
+
+def test_the_image_side_comes_from_the_donor_and_the_rest_stays(src, tmp_path):
+    """`--image-side`: backbone, pixel and depth heads and the class vectors are the donor's
+    (another initialisation), every other parameter the source's; a donor whose 2D side is
+    configured otherwise is refused."""
+    folder, params = src
+    theirs = mapping.init_params(1, LIFT)
+    donor = save_params(tmp_path / "donor", theirs, {"kind": "perception", "name": "donor",
+                                                    "mapping": dataclasses.asdict(LIFT)}, 3)
+    assert main(["--switch", str(folder), "--image-side", str(donor),
+                 "--out", str(tmp_path / "out")]) == 0
+    new, _, meta = load_perception(tmp_path / "out")
+    assert meta["switches"][-1] == {"from": "tiny lift", "set": {}, "image_side": "donor"}
+    p, q, d = params["params"], new["params"], theirs["params"]
+    for key in ("backbone", "pixel_head", "depth_head"):
+        for a, b in zip(jax.tree.leaves(d[key]), jax.tree.leaves(q[key])):
+            np.testing.assert_array_equal(np.asarray(b), np.asarray(a))
+    np.testing.assert_array_equal(np.asarray(q["grounder"]["class_embed"]),
+                                  np.asarray(d["grounder"]["class_embed"]))
+    for key in ("encoder", "map_head", "lift_readout", "queries"):
+        for a, b in zip(jax.tree.leaves(p[key]), jax.tree.leaves(q[key])):
+            np.testing.assert_array_equal(np.asarray(b), np.asarray(a))
+    np.testing.assert_array_equal(np.asarray(q["grounder"]["mlp1"]["kernel"]),
+                                  np.asarray(p["grounder"]["mlp1"]["kernel"]))
+    other = dataclasses.replace(LIFT, depth_max=LIFT.depth_max + 1)
+    odd = save_params(tmp_path / "odd", theirs, {"kind": "perception",
+                                                  "mapping": dataclasses.asdict(other)}, 3)
+    with pytest.raises(CheckpointError, match="differs in depth_max"):
+        switch(folder, tmp_path / "out2", {}, image_side=odd)
+    assert not (tmp_path / "out2").exists()
