@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# The shipped ESCAPE memory since 2026-12-22 (issue 22, MappingConfig.lift). Its 2D side
+# ESCAPE's lift memory (issue 22, MappingConfig.lift): shipped from 2026-12-22 as perception_cpu
+# lift s4, and since 2026-12-24 the source of the shipped perception_cpu, which reads the frame
+# through film.sh's stage-3 2D side (experiments/perception_splat.sh). Its 2D side
 # (backbone, pixel head at stride 4, class vectors, depth head) is the FILM-style baseline's
 # image stages (bash experiments/film.sh: stages 1-2, runs/film_cpu_s4; MAPSETS must match
 # its switches). From it:
@@ -12,12 +14,12 @@
 #     biases fitted on 40 training trajectories' lifted evidence, the BCE weight chosen on the
 #     20 after them.
 # Then dev_unseen and valid_seen are scored with real and black frames. SHIP=1 copies the
-# result to the package's perception_cpu (what --perception escape reads by default).
+# result to the package's perception_cpu (as shipped until 2026-12-24; perception_splat.sh ships today's).
 # Re-running skips finished stages and resumes a stopped one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=runs/data/train_e32
-# The shipped perception_cpu (lift s4) is these defaults; lift e8 (INIT=runs/film_cpu_e8/export
+# Lift s4 (shipped 2026-12-22 .. 2026-12-24) is these defaults; lift e8 (INIT=runs/film_cpu_e8/export
 # RUN=runs/lift3_b OUT=runs/lift3_cal NAME="perception_cpu lift e8") scored better maps and
 # masks and a worse agent (docs/training.md, "Four times the trajectories"): not shipped.
 INIT=${INIT:-runs/film_cpu_s4/export}
@@ -25,11 +27,6 @@ MAPSETS=${MAPSETS:---map-set fine_masks=true}
 RUN=${RUN:-runs/lift2_b}
 OUT=${OUT:-runs/lift2_cal}
 [ -f $DATA/index.jsonl ] || escape alfred collect --split train --every 32 --out $DATA
-for split in dev_unseen valid_seen; do
-  every=$([ $split = dev_unseen ] && echo 4 || echo 6)
-  [ -f runs/data/$split/index.jsonl ] || \
-    escape alfred collect --split $split --every $every --limit 40 --out runs/data/$split
-done
 if [ ! -f "$RUN/export/meta.json" ]; then
   RESUME=$([ -d "$RUN/checkpoints" ] && echo --resume || true)
   escape train perception --preset cpu --data $DATA --workdir "$RUN" $RESUME \
@@ -43,15 +40,4 @@ if [ ! -f "$RUN/export/meta.json" ]; then
 fi
 [ -f "$OUT/meta.json" ] || python -m escape_jax.train.calibrate "$RUN/export" --data $DATA \
   --out "$OUT" --trajectories 40 --holdout 20 --name "${NAME:-perception_cpu lift s4}"
-for split in dev_unseen valid_seen; do
-  for control in none black; do
-    [ -s "$OUT/$split-$control.jsonl" ] || \
-      escape eval perception --data runs/data/$split --split $split --perception-dir "$OUT" \
-        --monitor none --control $control --json > "$OUT/$split-$control.jsonl"
-  done
-done
-if [ "${SHIP:-0}" = 1 ]; then
-  rm -rf escape_jax/data/checkpoints/perception_cpu
-  cp -r "$OUT" escape_jax/data/checkpoints/perception_cpu
-  rm -f escape_jax/data/checkpoints/perception_cpu/*.jsonl
-fi
+bash experiments/score_perception.sh "$OUT"    # SHIP=1 passes through
