@@ -25,12 +25,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from escape_jax import categories as cat
-from escape_jax import geometry
 from escape_jax.agent.perception import film_frame
 from escape_jax.config import SimConfig
 from escape_jax.eval.perception import _miou, group_scores
 from escape_jax.eval.run_perception import load_perception
 from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
+from escape_jax.sim.labels import floor_where_alone, frame_cells
 from escape_jax.train.augment import black_frames
 
 RULES = (("any", 1, 0.0), ("n>=2", 2, 0.0), ("share>=0.25", 1, 0.25), ("share>=0.34", 1, 0.34),
@@ -47,16 +47,12 @@ def make_run(mcfg, sim: SimConfig):
             hits, looks = state
             frame, p, ml, ok = xs
             _, semantic, lifted, depth = film_frame(params, mcfg, frame, sim.resolution)
-            cells, on = geometry.pixel_cells(depth, p[:2], p[2], p[3], sim.fov_deg,
-                                             sim.camera_height, g, mcfg.cell, jnp.zeros(2))
-            keep = (lifted & on & ok).reshape(-1)
-            seen = jnp.zeros(g * g * k, bool).at[(cells * k + semantic).reshape(-1)].max(keep)
-            seen = seen.reshape(g * g, k)
+            seen = frame_cells(g, semantic, jnp.where(lifted & ok, 0, -1), depth, p[:2], p[2],
+                               p[3], jnp.zeros(2), sim, mcfg.cell).reshape(g * g, k)
             hits, looks = hits + seen, looks + jnp.any(seen, -1)
             frac = hits / jnp.maximum(looks, 1)[:, None]
-            pred = (hits[None] >= need[:, None, None]) & (frac[None] >= share[:, None, None])
-            others = jnp.any(pred.at[..., cat.FLOOR_CLASS].set(False), -1)
-            pred = pred.at[..., cat.FLOOR_CLASS].set(pred[..., cat.FLOOR_CLASS] & ~others)
+            pred = floor_where_alone((hits[None] >= need[:, None, None])
+                                     & (frac[None] >= share[:, None, None]))
             ml = ml.reshape(g * g, k)
             return (hits, looks), (jnp.sum(pred & ml, 1) * ok, jnp.sum(pred | ml, 1) * ok,
                                    jnp.sum(ml, 0) * ok)

@@ -40,13 +40,26 @@ def update_map_at(map_label: jax.Array, semantic: jax.Array, instance: jax.Array
                   cfg: SimConfig, cell: float = CELL) -> jax.Array:
     """`update_map` from a camera pose given as numbers: the agent's oracle perception lifts
     the true depth with its own dead-reckoned pose in its own start frame."""
-    g = map_label.shape[0]
+    seen = frame_cells(map_label.shape[0], semantic, instance, depth, xz, yaw, horizon,
+                       origin_xz, cfg, cell)
+    return floor_where_alone(map_label | seen)
+
+
+def frame_cells(grid: int, semantic: jax.Array, instance: jax.Array, depth: jax.Array, xz, yaw,
+                horizon, origin_xz: jax.Array, cfg: SimConfig, cell: float = CELL) -> jax.Array:
+    """bool[G,G,87]: the (cell, class) pairs one frame's pixels of instance >= 0 land in, lifted
+    with `depth` from the camera pose given as numbers (before Floor's rule)."""
     cells, on = geometry.pixel_cells(depth, xz, yaw, horizon, cfg.fov_deg, cfg.camera_height,
-                                     g, cell, origin_xz)
+                                     grid, cell, origin_xz)
     ok = (instance >= 0) & on
     flat = (cells * cat.NUM_CLASSES + semantic).reshape(-1)
-    seen = jnp.zeros(g * g * cat.NUM_CLASSES, bool).at[flat].max(ok.reshape(-1))
-    m = map_label | seen.reshape(g, g, cat.NUM_CLASSES)
+    seen = jnp.zeros(grid * grid * cat.NUM_CLASSES, bool).at[flat].max(ok.reshape(-1))
+    return seen.reshape(grid, grid, cat.NUM_CLASSES)
+
+
+def floor_where_alone(m: jax.Array) -> jax.Array:
+    """`m` (bool[..., 87]) with Floor kept only where no other class is on: "navigable" =
+    only Floor."""
     others = jnp.any(m.at[..., cat.FLOOR_CLASS].set(False), -1)
     return m.at[..., cat.FLOOR_CLASS].set(m[..., cat.FLOOR_CLASS] & ~others)
 

@@ -72,8 +72,9 @@ IMAGE_FIELDS = ("image_size", "fov_deg", "backbone", "width", "num_classes", "ma
                 "class_embed", "fine_masks", "depth_bins", "depth_max")
 
 
-def _image_side(params, donor, old: MappingConfig) -> dict:
-    """`params` with the 2D side (`IMAGE_SIDE`) of the exported folder `donor`."""
+def _image_side(params, donor, old: MappingConfig) -> tuple[dict, str]:
+    """(`params` with the 2D side (`IMAGE_SIDE`) of the exported folder `donor`, the donor's
+    name)."""
     from escape_jax import mapping
     from escape_jax.train.checkpoint import load_params, read_meta
 
@@ -94,7 +95,7 @@ def _image_side(params, donor, old: MappingConfig) -> dict:
             new["params"][top] = {**new["params"][top], rest[0]: given["params"][top][rest[0]]}
         else:
             new["params"][top] = given["params"][top]
-    return new
+    return new, meta.get("name", str(donor))
 
 
 def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None,
@@ -123,8 +124,7 @@ def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None
     params, _ = load_params(src, mapping.init_params(0, old))
     record = {"from": meta.get("name", str(src)), "set": sets}
     if image_side:
-        params = _image_side(params, image_side, old)
-        record["image_side"] = read_meta(image_side).get("name", str(image_side))
+        params, record["image_side"] = _image_side(params, image_side, old)
     meta = {**meta, "mapping": dataclasses.asdict(new),
             "switches": [*meta.get("switches", []), record], **({"name": name} if name else {})}
     return save_params(out, params, meta, int(meta.get("step", 0)))
