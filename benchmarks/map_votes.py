@@ -6,9 +6,10 @@ the map mIoU counts a class predicted where it never occurs as an IoU of 0. This
 film source's lifted argmax (`agent.perception.film_frame`, the same checkpoint, the same
 frames and label as `escape eval perception --perception film`) under accumulation rules:
 
-* `any`: a class once lifted into a cell stays (the film source as shipped);
+* `any`: a class once lifted into a cell stays (the film source with `film_share=0`);
 * `n>=K`: lifted into the cell in at least K frames;
-* `share>=S`: in at least a share S of the frames that lifted anything into the cell.
+* `share>=S`: in at least a share S of the frames that lifted anything into the cell (the
+  film source with `film_share=S`).
 
 Floor is kept only where no other class passes, as in the label. One line per rule.
 
@@ -25,12 +26,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from escape_jax import categories as cat
-from escape_jax.agent.perception import film_frame
+from escape_jax.agent.perception import film_frame, film_fresh, film_lift
 from escape_jax.config import SimConfig
 from escape_jax.eval.perception import _miou, group_scores
 from escape_jax.eval.run_perception import load_perception
 from escape_jax.records import TrajectoryDataset, batched_renderer, window_labeller
-from escape_jax.sim.labels import floor_where_alone, frame_cells
+from escape_jax.sim.labels import floor_where_alone
 from escape_jax.train.augment import black_frames
 
 RULES = (("any", 1, 0.0), ("n>=2", 2, 0.0), ("share>=0.25", 1, 0.25), ("share>=0.34", 1, 0.34),
@@ -38,27 +39,21 @@ RULES = (("any", 1, 0.0), ("n>=2", 2, 0.0), ("share>=0.25", 1, 0.25), ("share>=0
 
 
 def make_run(mcfg, sim: SimConfig):
-    k, g = cat.NUM_CLASSES, mcfg.grid_size
     need = jnp.asarray([r[1] for r in RULES])
     share = jnp.asarray([r[2] for r in RULES])
 
     def run(params, rgb, pose, map_label, valid):
-        def body(state, xs):
-            hits, looks = state
+        def body(m, xs):
             frame, p, ml, ok = xs
             _, semantic, lifted, depth = film_frame(params, mcfg, frame, sim.resolution)
-            seen = frame_cells(g, semantic, jnp.where(lifted & ok, 0, -1), depth, p[:2], p[2],
-                               p[3], jnp.zeros(2), sim, mcfg.cell).reshape(g * g, k)
-            hits, looks = hits + seen, looks + jnp.any(seen, -1)
-            frac = hits / jnp.maximum(looks, 1)[:, None]
-            pred = floor_where_alone((hits[None] >= need[:, None, None])
-                                     & (frac[None] >= share[:, None, None]))
-            ml = ml.reshape(g * g, k)
-            return (hits, looks), (jnp.sum(pred & ml, 1) * ok, jnp.sum(pred | ml, 1) * ok,
-                                   jnp.sum(ml, 0) * ok)
+            m = film_lift(m, semantic, lifted & ok, depth, p, sim, mcfg.cell)
+            frac = m.hits / jnp.maximum(m.looks, 1)[..., None]
+            pred = floor_where_alone((m.hits[None] >= need[:, None, None, None])
+                                     & (frac[None] >= share[:, None, None, None]))
+            return m, (jnp.sum(pred & ml, (1, 2)) * ok, jnp.sum(pred | ml, (1, 2)) * ok,
+                       jnp.sum(ml, (0, 1)) * ok)
 
-        state = (jnp.zeros((g * g, k), jnp.int32), jnp.zeros(g * g, jnp.int32))
-        _, sums = jax.lax.scan(body, state, (rgb, pose, map_label, valid))
+        _, sums = jax.lax.scan(body, film_fresh(mcfg.grid_size), (rgb, pose, map_label, valid))
         return jax.tree.map(lambda x: x.sum(0), sums)
 
     return jax.jit(run)

@@ -11,8 +11,12 @@
 #     fifth session);
 #  3. 2400 steps more from that export on four times the trajectories (every 8th training
 #     trajectory, runs/data/train_e8) -> runs/film_cpu_e8/export (shipped since).
-# Then its map, masks and depth are scored on dev_unseen with real and black frames. SHIP=1
-# copies the stage-3 export to the package's film_cpu (what `--perception film` reads by
+# Then its map, masks and depth are scored on dev_unseen with real and black frames.
+#  4. the stage-3 export with a class kept in a cell only where it holds a third of the frames
+#     that lifted anything there (`film_share=0.34`, no parameter changes; benchmarks/
+#     map_votes.py) -> runs/film_cpu_e8/share, scored on dev_unseen and valid_seen (shipped
+#     since 2026-12-24 as film_cpu e8 share).
+# SHIP=1 copies the stage-4 folder to the package's film_cpu (what `--perception film` reads by
 # default; experiments/perception_lift.sh starts ESCAPE's memory from it). Re-running skips
 # finished stages and resumes a stopped one.
 set -euo pipefail
@@ -51,10 +55,18 @@ for run in $RUN2 $RUN3; do
         --perception-dir $run/export --control $control --json > $run/dev_unseen-film-$control.jsonl
   done
 done
+SHARE=$RUN3/share   # the name is the label run summaries and tables give the checkpoint
+[ -f $SHARE/meta.json ] || python -m escape_jax.train.export --switch $RUN3/export --out $SHARE \
+  --map-set film_share=0.34 --name "film_cpu e8 share"
+for split in dev_unseen valid_seen; do
+  for control in none black; do
+    [ -s $SHARE/$split-film-$control.jsonl ] || \
+      escape eval perception --data runs/data/$split --split $split --perception film \
+        --perception-dir $SHARE --control $control --json > $SHARE/$split-film-$control.jsonl
+  done
+done
 if [ "${SHIP:-0}" = 1 ]; then
   rm -rf escape_jax/data/checkpoints/film_cpu
-  cp -r $RUN3/export escape_jax/data/checkpoints/film_cpu
-  # the label run summaries and tables give the checkpoint (the folder's name otherwise)
-  python -c "import json, sys; p = sys.argv[1]; m = json.load(open(p)); m['name'] = 'film_cpu e8'
-json.dump(m, open(p, 'w'), indent=1)" escape_jax/data/checkpoints/film_cpu/meta.json
+  cp -r $SHARE escape_jax/data/checkpoints/film_cpu
+  rm -f escape_jax/data/checkpoints/film_cpu/*.jsonl
 fi

@@ -31,10 +31,12 @@ Sources (`--perception`):
             learned memory: each frame's predicted 2D semantics (every class's mask from its
             class vector, argmax, lifted where its logit > 0) and predicted depth (the
             expectation of the depth head's bins) lifted into the same grid exactly as the map
-            label is built, cumulative; masks from the same class logits; the monitor as
-            escape. Reads the RGB frame only; needs a checkpoint with a depth head and class
-            vectors (`escape train film`), so that ESCAPE's memory is compared with the
-            simple mapper on the same backbone.
+            label is built, cumulative (a class stays where it holds the checkpoint's
+            `film_share` of the frames that lifted anything into the cell; 0: any frame);
+            masks from the same class logits; the monitor as escape. Reads the RGB frame
+            only; needs a checkpoint with a depth head and class vectors (`escape train
+            film`), so that ESCAPE's memory is compared with the simple mapper on the same
+            backbone.
   oracle    the true depth and semantic image lifted into the same grid exactly as the map
             label is built (`sim.labels`), true masks, the true manipulable vector (which
             reads the world state: distances and what may be interacted with). The policy's
@@ -120,7 +122,8 @@ class Perception:
 
     @property
     def lifts(self) -> bool:
-        """Its state is a lifted bool[G, G, 87] map rather than ESCAPE's Memory."""
+        """Its state is a lifted map (the oracle's bool[G, G, 87], film's `FilmMap`) rather
+        than ESCAPE's Memory."""
         return self.name in ("oracle", "film")
 
     def init(self, batch: int):
@@ -133,6 +136,8 @@ class Perception:
         return _set_lane(state, lane, self._fresh())
 
     def _fresh(self):
+        if self.name == "film":
+            return film_fresh(self.grid)
         if self.lifts:
             return jnp.zeros((self.grid, self.grid, cat.NUM_CLASSES), bool)
         from escape_jax import mapping
@@ -311,6 +316,37 @@ def film_frame(params, mcfg, rgb, size: int):
     return logits, semantic, lifted, expected_depth(depth_logits, mcfg, size)
 
 
+@struct.dataclass
+class FilmMap:
+    """The film source's cumulative map: how many frames lifted each class into each cell
+    (i16[G, G, 87]) and how many lifted anything into it (i16[G, G]); `film_map` reads it."""
+    hits: Any
+    looks: Any
+
+
+def film_fresh(grid: int) -> FilmMap:
+    return FilmMap(hits=jnp.zeros((grid, grid, cat.NUM_CLASSES), jnp.int16),
+                   looks=jnp.zeros((grid, grid), jnp.int16))
+
+
+def film_lift(m: FilmMap, semantic, lifted, depth, pose, sim: SimConfig, cell: float) -> FilmMap:
+    """`m` after one frame: its pixels where `lifted` put their class `semantic` in the cells
+    `depth` places them in from the dead-reckoned `pose`, as the map label is built."""
+    from escape_jax.sim.labels import frame_cells
+    seen = frame_cells(m.hits.shape[0], semantic, jnp.where(lifted, 0, -1), depth, pose[:2],
+                       pose[2], pose[3], jnp.zeros(2), sim, cell)
+    return FilmMap(hits=m.hits + seen, looks=m.looks + jnp.any(seen, -1))
+
+
+def film_map(m: FilmMap, share: float = 0.0):
+    """bool[G, G, 87]: the classes lifted into a cell by at least the share `share` of the
+    frames that lifted anything there (0: by any frame), Floor only where alone (the label's
+    rule); `MappingConfig.film_share`."""
+    from escape_jax.sim.labels import floor_where_alone
+    frac = m.hits / jnp.maximum(m.looks, 1)[..., None]
+    return floor_where_alone((m.hits > 0) & (frac >= share))
+
+
 @functools.lru_cache(maxsize=None)
 def _film_step(sim: SimConfig, mcfg, moncfg, cell: float):
     manipulable = _manipulable(moncfg, cell)
@@ -318,8 +354,8 @@ def _film_step(sim: SimConfig, mcfg, moncfg, cell: float):
     def one(params, m, frame, pose, classes):
         logits, semantic, lifted, depth = film_frame(params["mapping"], mcfg, frame.rgb,
                                                      sim.resolution)
-        m = lift_frame(m, semantic, jnp.where(lifted, 0, -1), depth, pose, sim, cell)
-        probs = m.astype(jnp.float32)
+        m = film_lift(m, semantic, lifted, depth, pose, sim, cell)
+        probs = film_map(m, mcfg.film_share).astype(jnp.float32)
         return m, _summary(probs, classes, logits[jnp.maximum(classes, 0)] > 0,
                            manipulable(params["monitor"], frame.rgb, probs, pose), depth)
 

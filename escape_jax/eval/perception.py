@@ -18,8 +18,9 @@
 * Monitor: per (frame, class) decisions against the monitor labels; precision, recall and F1.
 
 `source="film"` scores the FILM-style depth-projection mapper on the same checkpoint: its map
-is each frame's predicted semantics lifted at the predicted depth, cumulative, its masks the
-class logits' (`agent.perception.film_frame`).
+is each frame's predicted semantics lifted at the predicted depth, cumulative (under the
+checkpoint's `film_share` rule, `agent.perception.film_map`), its masks the class logits'
+(`agent.perception.film_frame`).
 
 Each trajectory is scanned from its first frame (the memory starts empty, as in an episode) for
 at most `frames` frames; its map label is rendered at the model's input size, as in training.
@@ -60,7 +61,7 @@ def make_episode_eval(mcfg: MappingConfig, source: str = "escape"):
     "escape" scans `mapping_step` over the memory (masks from memory-driven grounding);
     "film" lifts each frame's predicted semantics and depth into a cumulative map exactly as
     the label is built (`agent.perception.film_frame`; masks from the class logits)."""
-    from escape_jax.agent.perception import film_frame, lift_frame
+    from escape_jax.agent.perception import film_frame, film_fresh, film_lift, film_map
     from escape_jax.model.depth import depth_scores, expected_depth
 
     if source not in SOURCES:
@@ -68,13 +69,12 @@ def make_episode_eval(mcfg: MappingConfig, source: str = "escape"):
     k = cat.NUM_CLASSES
     sim = SimConfig.default(resolution=mcfg.image_size)
 
-    def predict(params, state, frame, pose, size):
+    def predict(params, state, frame, pose, size, ok):
         """(state, map bool[G, G, 87], masks bool[87, S, S], depth f32[S, S] or None)."""
         if source == "film":
             logits, semantic, lifted, depth = film_frame(params, mcfg, frame, size)
-            state = lift_frame(state, semantic, jnp.where(lifted, 0, -1), depth, pose, sim,
-                               mcfg.cell)
-            return state, state, logits > 0, depth
+            state = film_lift(state, semantic, lifted & (ok > 0), depth, pose, sim, mcfg.cell)
+            return state, film_map(state, mcfg.film_share), logits > 0, depth
         state, out = mapping.mapping_step(params, state, mapping.Observation(rgb=frame, pose=pose))
         masks = mapping.grounding(params, state, out, jnp.arange(k), size=size) > 0
         depth = (None if out.depth_logits is None
@@ -83,13 +83,13 @@ def make_episode_eval(mcfg: MappingConfig, source: str = "escape"):
 
     def run(params, rgb, pose, map_label, semantic, depth, valid):
         if source == "film":
-            state = jnp.zeros((mcfg.grid_size, mcfg.grid_size, k), bool)
+            state = film_fresh(mcfg.grid_size)
         else:
             state = mapping.init_memory(params, mcfg, (0.0, 0.0))
 
         def body(state, xs):
             frame, p, ml, sem, d, ok = xs
-            state, pred, masks, dpred = predict(params, state, frame, p, sem.shape[0])
+            state, pred, masks, dpred = predict(params, state, frame, p, sem.shape[0], ok)
             mi = jnp.sum(pred & ml, (0, 1)) * ok
             mu = jnp.sum(pred | ml, (0, 1)) * ok
             truth = sem[None] == jnp.arange(k)[:, None, None]

@@ -119,6 +119,11 @@ class MappingConfig:
                                    # places them in, as the map label is built (FILM's and
                                    # Lift-Splat's direction), instead of each cell's probes
                                    # reading the pixels under them
+    film_share: float = 0.0        # the FILM-style source (--perception film) keeps a class in
+                                   # a cell only where it holds at least this share of the
+                                   # frames that lifted anything there (0: any frame once,
+                                   # FILM's cumulative map); a frame's misread pixels then fade
+                                   # (benchmarks/map_votes.py: 0.34 scores best)
     # ablations
     use_ome: bool = True
     use_mru: bool = True
@@ -172,6 +177,9 @@ class MappingConfig:
         if self.lift_share and self.lift_mean:
             raise UserError("lift_share and lift_mean are two ways to accumulate the evidence; "
                             "set one")
+        if not 0.0 <= self.film_share <= 1.0:
+            raise UserError(f"film_share must be in [0, 1] (a share of the cell's frames), got "
+                            f"{self.film_share}")
         if self.lift_width < 0:
             raise UserError(f"lift_width must be >= 0 metres, got {self.lift_width}")
         if self.depth_evidence and not self.ome_geometry:

@@ -243,7 +243,7 @@ FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
              "ome_anchor_prior", "ome_geometry", "depth_bins", "depth_max",
              "depth_weighting", "depth_evidence", "lift", "fine_masks", "lift_width",
              "lift_mean", "lift_slots", "lift_heights", "lift_columns", "lift_winner",
-             "lift_winner_margin", "lift_share")
+             "lift_winner_margin", "lift_share", "film_share")
 
 
 def _start_from(folder: str, mcfg: MappingConfig, fresh):

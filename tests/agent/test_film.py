@@ -67,7 +67,7 @@ def test_one_batched_step_gives_a_view_and_reads_rgb_and_pose_only(params, frame
     classes = np.array([[FRIDGE, 0, -1], [3, -1, -1]], np.int32)
     state, view = src.step(state, frames, POSES, np.ones(2, bool), classes, None)
     g, s = MCFG.grid_size, CFG.resolution
-    assert state.shape == (2, g, g, cat.NUM_CLASSES) and state.dtype == bool
+    assert state.hits.shape == (2, g, g, cat.NUM_CLASSES) and state.looks.shape == (2, g, g)
     assert view.navigable.shape == view.obstacle.shape == view.top.shape == (2, g, g)
     assert view.class_map.shape == (2, 3, g, g) and view.masks.shape == (2, 3, s, s)
     assert view.manipulable.shape == (2, cat.NUM_CLASSES)
@@ -77,7 +77,8 @@ def test_one_batched_step_gives_a_view_and_reads_rgb_and_pose_only(params, frame
                           instance=jnp.full_like(frames.instance, -1),
                           depth=jnp.ones_like(frames.depth))
     state2, view2 = src.step(src.init(2), fake, POSES, np.ones(2, bool), classes, None)
-    assert np.array_equal(state, state2)
+    assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(state),
+                                                     jax.tree.leaves(state2)))
     assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(view),
                                                      jax.tree.leaves(view2)))
 
@@ -89,12 +90,9 @@ def test_the_lifted_map_is_the_labels_lifting_of_the_predictions(params, frames)
     src = source(params, forced(params["mapping"], 1.0, -1.0))
     classes = np.array([[FRIDGE, 5, -1]] * 2, np.int32)
     state, view = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
-    s = CFG.resolution
-    depth = jnp.full((s, s), bin_centres(MCFG)[1])
+    state = np.asarray(P.film_map(state))
     for i in range(2):
-        want = update_map_at(jnp.zeros_like(state[i]), jnp.full((s, s), FRIDGE),
-                             jnp.zeros((s, s), jnp.int32), depth, POSES[i, :2], POSES[i, 2],
-                             POSES[i, 3], jnp.zeros(2), CFG, MCFG.cell)
+        want = _label_lift(jnp.zeros_like(state[i]), POSES[i])
         assert want.any() and np.array_equal(state[i], want)
     assert view.masks[:, 0].all() and not view.masks[:, 1].any()
     assert np.array_equal(view.class_map[:, 0], state[..., FRIDGE].astype(np.float32))
@@ -102,19 +100,67 @@ def test_the_lifted_map_is_the_labels_lifting_of_the_predictions(params, frames)
 
     none = source(params, forced(params["mapping"], -1.0, -0.5))
     state, view = none.step(none.init(2), frames, POSES, np.ones(2, bool), classes, None)
-    assert not state.any() and not view.masks.any()
+    assert not state.hits.any() and not state.looks.any() and not view.masks.any()
+
+
+def _label_lift(m, pose, cls=FRIDGE):
+    """`update_map_at` of `cls` everywhere at the centre of depth bin 1 from `pose`."""
+    s = CFG.resolution
+    return update_map_at(m, jnp.full((s, s), cls), jnp.zeros((s, s), jnp.int32),
+                         jnp.full((s, s), bin_centres(MCFG)[1]), pose[:2], pose[2], pose[3],
+                         jnp.zeros(2), CFG, MCFG.cell)
 
 
 def test_the_map_is_cumulative(params, frames):
+    """With film_share 0 the map is the label's cumulative lifting of every frame."""
     src = source(params, forced(params["mapping"], 1.0, -1.0))
     classes = np.full((2, 3), -1, np.int32)
     first, _ = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
     turned = POSES + np.array([0.25, 0.0, 90.0, 0.0], np.float32)
     second, _ = src.step(first, frames, turned, np.ones(2, bool), classes, None)
-    assert np.all(second | ~first)                      # no cell cleared
-    assert second.sum() > first.sum()                   # and the new frame added some
+    assert np.all(second.hits >= first.hits)            # no cell cleared
+    assert P.film_map(second).sum() > P.film_map(first).sum()   # and the new frame added some
+    for i in range(2):
+        want = _label_lift(_label_lift(jnp.zeros(second.hits.shape[1:], bool), POSES[i]),
+                           turned[i])
+        assert np.array_equal(P.film_map(second)[i], want)
     fresh = src.reset(second, 0)
-    assert not fresh[0].any() and np.array_equal(fresh[1], second[1])
+    assert not fresh.hits[0].any() and not fresh.looks[0].any()
+    assert np.array_equal(fresh.hits[1], second.hits[1])
+
+
+def test_the_share_rule_keeps_a_class_only_where_it_holds_its_share_of_frames():
+    m = P.film_fresh(2)
+    a, b, floor = 3, 7, cat.FLOOR_CLASS
+    hits = m.hits.at[0, 0, a].set(1).at[0, 0, b].set(3)    # a once, b thrice in 3 frames
+    hits = hits.at[1, 1, floor].set(2).at[1, 1, a].set(1)  # Floor twice, a once in 3
+    hits = hits.at[0, 1, floor].set(1)                     # Floor alone
+    m = P.FilmMap(hits=hits, looks=m.looks.at[0, 0].set(3).at[1, 1].set(3).at[0, 1].set(1))
+    anyf, third = np.asarray(P.film_map(m)), np.asarray(P.film_map(m, 0.34))
+    assert anyf[0, 0, a] and anyf[0, 0, b] and anyf[1, 1, a] and not anyf[1, 1, floor]
+    assert not third[0, 0, a] and third[0, 0, b]           # a misread once fades
+    assert third[1, 1, floor] and not third[1, 1, a]        # and Floor is alone again
+    assert anyf[0, 1, floor] and third[0, 1, floor] and anyf.sum() == 4 and third.sum() == 3
+
+
+def test_the_source_reads_the_checkpoints_share(params, frames):
+    """Fridge seen from one pose, then another class twice from it: under film_share 0.5 the
+    Fridge holds a half of the cells' frames after two, a third after three, and fades."""
+    p = {**params, "mcfg": dataclasses.replace(MCFG, film_share=0.5)}
+    fridge = P.Perception("film", CFG, MCFG.grid_size, MCFG.cell,
+                          {**p, "mapping": forced(params["mapping"], 1.0, -1.0)})
+    other = P.Perception("film", CFG, MCFG.grid_size, MCFG.cell,
+                         {**p, "mapping": forced(params["mapping"], -1.0, 1.0)})
+    classes = np.array([[FRIDGE, -1, -1]] * 2, np.int32)
+    ok = np.ones(2, bool)
+    state, _ = fridge.step(fridge.init(2), frames, POSES, ok, classes, None)
+    state, two = other.step(state, frames, POSES, ok, classes, None)
+    state, three = other.step(state, frames, POSES, ok, classes, None)
+    assert two.class_map[:, 0].any() and np.array_equal(
+        two.class_map[:, 0] > 0, np.asarray(state.looks > 0))
+    assert not three.class_map[:, 0].any() and three.obstacle.any()
+    with pytest.raises(UserError, match="film_share"):
+        dataclasses.replace(MCFG, film_share=1.5)
 
 
 def _export(tmp_path, name, params, meta):
