@@ -303,9 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
                     choices=("escape", "gt-masks", "film", "oracle"),
                     help="what the agent sees through (agent/perception.py); film needs "
                          "--perception-dir with a depth head")
-    ev.add_argument("--masks", default="grounding", choices=("grounding", "agree"),
-                    help="escape's interaction masks: memory-driven grounding (the paper), or "
-                         "grounding where the frame's 2D classes agree with the target")
+    ev.add_argument("--masks", default="grounding", choices=("grounding", "agree", "static"),
+                    help="escape's interaction masks: memory-driven grounding (the paper), "
+                         "grounding where the frame's 2D classes agree with the target, or "
+                         "static: the 2D class vectors alone (the paper's w/ SQ)")
     ev.add_argument("--mask-cells", action="store_true",
                     help="escape / gt-masks: the asked classes' masks, lifted by the predicted "
                          "depth, mark target cells on the map the policy reads")

@@ -59,7 +59,7 @@ pdir=(); vtag=""
 if [ -n "${PDIR:-}" ]; then
     pdir=(--perception-dir "$PDIR"); vtag="-${VARIANT:?VARIANT must name the PDIR rows}"
 fi
-steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev escape_noaep escape_noaep_dev"}
+steps=${*:-"expert expert_dev oracle oracle_sub noaep dev goal goal_dev gt escape gt_dev escape_dev film film_dev noaep_dev noaep_goal noaep_goal_dev gt_goal gt_goal_dev escape_goal escape_goal_dev escape_noaep escape_noaep_dev escape_sq escape_sq_dev"}
 for s in $steps; do
     case $s in
     park)       for d in "$root"/*/; do
@@ -92,6 +92,10 @@ for s in $steps; do
     gt_goal_dev) run gt-masks-goal-dev_unseen$etag --split dev_unseen --perception gt-masks --instructions goal "${few[@]}" ;;
     escape_goal) run escape-goal-valid_seen$etag --split valid_seen --perception escape --instructions goal "${few[@]}" ;;
     escape_goal_dev) run escape-goal-dev_unseen$etag --split dev_unseen --perception escape --instructions goal "${few[@]}" ;;
+    escape_sq)  run escape-sq-valid_seen$vtag$etag --split valid_seen --perception escape --masks static \
+                    "${pdir[@]}" "${few[@]}" ;;
+    escape_sq_dev) run escape-sq-dev_unseen$vtag$etag --split dev_unseen --perception escape \
+                    --masks static "${pdir[@]}" "${few[@]}" ;;
     escape_noaep) run escape-noaep-valid_seen$vtag$etag --split valid_seen --perception escape --no-aep \
                     "${pdir[@]}" "${few[@]}" ;;
     escape_noaep_dev) run escape-noaep-dev_unseen$vtag$etag --split dev_unseen --perception escape \

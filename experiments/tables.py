@@ -26,13 +26,16 @@ from escape_jax.agent.policy import REVISION, PolicyConfig
 from escape_jax.eval.evaluate import run_name
 from escape_jax.train.checkpoint import SHIPPED, read_meta
 
-ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "film", "escape")
+ORDER = ("expert", "oracle", "oracle w/o AEP", "gt-masks", "film", "escape", "escape w/ SQ",
+         "escape w/o AEP")
 FAILURES = ("language error", "object not found", "navigation collision",
             "interaction failure", "other")
 
 
 def row_name(cfg: dict) -> str:
-    name = cfg["perception"]
+    """The agent's name: its source, with the paper's ablation names (w/ SQ: `--masks static`;
+    w/o AEP: `--no-aep`)."""
+    name = cfg["perception"] + (" w/ SQ" if cfg.get("masks") == "static" else "")
     return name + ("" if cfg.get("aep", True) else " w/o AEP")
 
 
@@ -89,7 +92,7 @@ def load(paths) -> list[dict]:
             sets = {k: v for k, v in sets.items() if default.get(k, object()) != v}
         if sets:
             tag += " [" + ", ".join(f"{k}={v}" for k, v in sorted(sets.items())) + "]"
-        if c.get("masks", "grounding") != "grounding":     # escape's mask rule (--masks)
+        if c.get("masks", "grounding") not in ("grounding", "static"):   # --masks (but SQ)
             tag += f" [masks {c['masks']}]"
         if c.get("mask_cells"):                             # --mask-cells
             tag += " [mask cells]"

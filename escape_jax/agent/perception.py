@@ -23,7 +23,9 @@ Sources (`--perception`):
             frame and the predicted map's egocentric crop; reads the RGB frame only. With
             masks="agree", a grounding mask keeps only the pixels whose likeliest class under
             the 2D class vectors is the asked one (the map can point the query at the wrong
-            object; the frame's own classes veto it). With mask_cells (escape and gt-masks),
+            object; the frame's own classes veto it). With masks="static" (the paper's "w/
+            SQ"), the masks come from 87 static learned queries instead of the memory: the
+            2D class vectors scoring the frame's features (logit > 0). With mask_cells (escape and gt-masks),
             each asked class's mask, lifted by the depth head's expected depth, marks the
             cells it lies on in class_map (a target in view is a target on the map).
   gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
@@ -60,7 +62,7 @@ from escape_jax.config import SimConfig
 from escape_jax.errors import UserError
 
 SOURCES = ("escape", "gt-masks", "film", "oracle")
-MASK_RULES = ("grounding", "agree")
+MASK_RULES = ("grounding", "agree", "static")
 THRESHOLD = 0.5
 
 
@@ -159,7 +161,7 @@ class Perception:
         if self.name == "film":
             return _film_step(self.sim, p["mcfg"], p["moncfg"], self.cell)
         return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks,
-                            self.masks == "agree", self.mask_cells)
+                            self.masks, self.mask_cells)
 
     def params_tree(self):
         if self.is_oracle:
@@ -237,6 +239,16 @@ def class_agreement(params, feat2d, classes, size: int):
     return upsample_masks(own - other, size) > 0
 
 
+def static_masks(params, feat2d, classes, size: int):
+    """bool[K, size, size]: `classes`' masks from their static 2D class vectors scoring the
+    frame's features (logit > 0; the paper's "w/ SQ", and the film source's masks)."""
+    from escape_jax.mapping import upsample_masks
+    from escape_jax.model.grounding import mask_logits
+
+    logits = mask_logits(params["params"]["grounder"]["class_embed"][classes], feat2d)
+    return upsample_masks(logits, size) > 0
+
+
 def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
                  least_px: float, share: float = 0.25):
     """f32[K, G, G]: where each mask bool[K, S, S] lies on the map by a z-depth image f32[S, S]
@@ -257,16 +269,16 @@ def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
 
 
 @functools.lru_cache(maxsize=None)
-def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agree: bool,
+def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule: str,
                  mask_cells: bool):
     from escape_jax import mapping
     from escape_jax.model.depth import expected_depth
 
     size = sim.resolution
     manipulable = _manipulable(moncfg, cell)
-    if agree and not mcfg.class_embed:
-        raise UserError("masks=agree reads the 2D class vectors: the perception checkpoint "
-                        "has class_embed=False")
+    if rule != "grounding" and not mcfg.class_embed:
+        raise UserError(f"masks={rule} reads the 2D class vectors: the perception checkpoint "
+                        f"has class_embed=False")
     if mask_cells and not mcfg.depth_bins:
         raise UserError("mask_cells lifts the masks by the depth head: the perception "
                         "checkpoint has depth_bins=0")
@@ -280,10 +292,12 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, agre
         probs = jax.nn.sigmoid(out.map_logits)
         if gt_masks:
             masks = _true_masks(frame.semantic, classes)
+        elif rule == "static":
+            masks = static_masks(params["mapping"], out.feat2d, jnp.maximum(classes, 0), size)
         else:
             masks = mapping.grounding(params["mapping"], mem, out, jnp.maximum(classes, 0),
                                       size=size) > 0
-            if agree:
+            if rule == "agree":
                 masks &= class_agreement(params["mapping"], out.feat2d,
                                          jnp.maximum(classes, 0), size)
         depth = None if out.depth_logits is None else expected_depth(out.depth_logits, mcfg, size)

@@ -244,23 +244,29 @@ FREE_KEYS = ("dense_sampling", "pooling", "class_embed", "dropout", "ome_ring",
              "depth_weighting", "depth_evidence", "lift", "fine_masks", "lift_width",
              "lift_mean", "lift_slots", "lift_heights", "lift_columns", "lift_winner",
              "lift_winner_margin", "lift_share", "film_share")
+# Table 2's removals (`use_ome=False`, `use_mru=False`): a variant starts from the same export
+# as ESCAPE (the same recipe and budget) and leaves out the removed block's parameters
+REMOVED = {"use_ome": ("['ome']", "['norm2']"), "use_mru": ("['mru']", "['norm1']")}
 
 
 def _start_from(folder: str, mcfg: MappingConfig, fresh):
     theirs = read_meta(folder).get("mapping", {})
     ours = dataclasses.asdict(mcfg)
-    diff = sorted(k for k in ours if k not in FREE_KEYS and theirs.get(k, ours[k]) != ours[k])
+    free = FREE_KEYS + tuple(REMOVED)
+    diff = sorted(k for k in ours if k not in free and theirs.get(k, ours[k]) != ours[k])
     if diff:
         raise CheckpointError(f"{folder}: trained with another mapping config "
                               f"(differs in {', '.join(diff)}); cannot start from it")
     # a key the folder's meta lacks was at its default then (older runs)
     like_cfg = dataclasses.replace(mcfg, **{f.name: theirs.get(f.name, f.default)
                                             for f in dataclasses.fields(MappingConfig)
-                                            if f.name in FREE_KEYS})
+                                            if f.name in free})
     loaded, _ = load_params(folder, mapping.init_params(0, like_cfg))
     have = {jax.tree_util.keystr(k): v for k, v in jax.tree_util.tree_flatten_with_path(loaded)[0]}
     want = {jax.tree_util.keystr(k) for k, _ in jax.tree_util.tree_flatten_with_path(fresh)[0]}
-    dropped = sorted(k for k in have if k not in want)
+    removed = tuple(part for key, parts in REMOVED.items()
+                    if getattr(like_cfg, key) and not getattr(mcfg, key) for part in parts)
+    dropped = sorted(k for k in have if k not in want and not any(r in k for r in removed))
     if dropped:
         more = " ..." if len(dropped) > 4 else ""
         raise CheckpointError(f"{folder}: its switches (its meta.json's mapping) have "

@@ -1,5 +1,5 @@
 """Escape's mask switches: `masks="agree"` keeps the grounding pixels the frame's 2D classes
-back; `mask_cells` marks the cells a mask lies on by the predicted depth."""
+back; `masks="static"` (the paper's w/ SQ) reads the class vectors alone; `mask_cells` marks the cells a mask lies on by the predicted depth."""
 
 import dataclasses
 
@@ -48,6 +48,13 @@ def test_agree_masks_are_grounding_masks_cut_to_the_frame_classes(params, frames
                                                   CFG.resolution)) for f in feat])
     np.testing.assert_array_equal(agree, grounding & want)
     np.testing.assert_array_equal(views["agree"].class_map, views["grounding"].class_map)
+    # static: the class vectors' own masks, as the film source's on the same 2D side
+    static = np.asarray(views["static"].masks)
+    np.testing.assert_array_equal(views["static"].class_map, views["grounding"].class_map)
+    film = P.Perception("film", CFG, MCFG.grid_size, MCFG.cell, params)
+    _, fview = film.step(film.init(2), frames, POSES, np.ones(2, bool), classes, None)
+    np.testing.assert_array_equal(static, np.asarray(fview.masks))
+    assert not np.array_equal(static, grounding)
 
 
 def test_a_mask_rule_is_escape_s_alone_and_needs_class_vectors(params):  # noqa: F811

@@ -130,6 +130,16 @@ def test_init_starts_from_an_exported_run(runs, tmp_path):
         init_state(mcfg, dataclasses.replace(CFG, init=str(fine)), tx)
     with pytest.raises(CheckpointError, match="no meta.json"):
         init_state(mcfg, dataclasses.replace(CFG, init=str(tmp_path / "nowhere")), tx)
+    # Table 2's removals start from the same export and leave out the removed block only
+    for key, block in (("use_ome", "ome"), ("use_mru", "mru")):
+        cut = init_state(MappingConfig.tiny(**{key: False}), tuned, tx).params
+        flat = {jax.tree_util.keystr(k): v
+                for k, v in jax.tree_util.tree_flatten_with_path(full.params)[0]}
+        kept = jax.tree_util.tree_flatten_with_path(cut)[0]
+        assert len(kept) < len(flat) and not any(f"['{block}']" in jax.tree_util.keystr(k)
+                                                 for k, _ in kept)
+        for k, v in kept:
+            np.testing.assert_array_equal(np.asarray(v), np.asarray(flat[jax.tree_util.keystr(k)]))
 
 
 def test_soft_dice_counts_present_classes_only():
