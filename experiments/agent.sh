@@ -8,7 +8,8 @@
 # film_cpu checkpoint (experiments/film.sh trains it). SEED=S sets the exploration seed of
 # every agent row (`--seed S`, folders tagged -sS): Table 2's seeds. PDIR=DIR VARIANT=NAME
 # read another perception checkpoint (`--perception-dir DIR`, folders tagged -NAME): the
-# ablations' variants, for the escape and gt-masks rows. SHARDS=N runs each row as N
+# ablations' variants, for the escape and gt-masks rows. escape_sq / escape_sq_dev are the
+# paper's w/ SQ (`--masks static`); experiments/ablations.sh runs Table 2 from these steps. SHARDS=N runs each row as N
 # processes side by side (`--shard i/N`, one XLA thread each) and merges them. Every row runs
 # at --batch 1: on the quiet 2-core machine, 64 oracle valid_seen episodes took 147 s at B=1,
 # 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16 shards; 32 escape episodes
