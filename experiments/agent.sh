@@ -10,10 +10,10 @@
 # read another perception checkpoint (`--perception-dir DIR`, folders tagged -NAME): the
 # ablations' variants, for the escape and gt-masks rows. escape_sq / escape_sq_dev are the
 # paper's w/ SQ (`--masks static`); experiments/ablations.sh runs Table 2 from these steps.
-# SHARDS=N runs each row as N processes side by side (`--shard i/N`, one XLA thread each)
-# and merges them. Every row runs at --batch 1: on the quiet 2-core machine, 64 oracle
-# valid_seen episodes took 147 s at B=1, 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16 shards; 32 escape episodes
-# 129 s at B=8 and 113 s as two B=1 shards (2026-12-20).
+# SHARDS=N runs each row as N processes side by side (`--shard i/N`, one XLA thread each) and
+# merges them. Every row runs at --batch 1: on the quiet 2-core machine, 64 oracle valid_seen
+# episodes took 147 s at B=1, 252 s at B=16, 127 s as two B=1 shards and 290 s as two B=16
+# shards; 32 escape episodes 129 s at B=8 and 113 s as two B=1 shards (2026-12-20).
 # A whole-split row of a learned agent takes longer than a session: `bash experiments/agent.sh
 # park` copies every unfinished row folder (no summary.json yet) to docs/runs/inflight/ to be
 # committed, and a later run of the same row (with the same SHARDS) starts from that copy when
