@@ -7,13 +7,21 @@ the episodes both hold, how many took the same actions, the successes of each, t
 and lost against A with the exact two-sided sign test over them, and the mean goal-condition
 difference: on 20-40 episodes one success is 0.025-0.05 of SR, so a change of SR is read from
 the gained / lost pair, not from the two rates.
+
+The sign test takes episodes as independent; episodes of one floor plan share a house (its
+layout, objects and the places the map gets wrong), so it also prints the gained / lost pair
+per floor plan and an exact sign-flip test over the floor plans' totals (each house's
+gained - lost may flip sign under no change): with K houses its p cannot fall below 2 / 2^K,
+so a run over three houses cannot show a difference however many episodes it holds.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
+from collections import defaultdict
 from pathlib import Path
 
 
@@ -41,6 +49,30 @@ def sign_test(gained: int, lost: int) -> float:
     return min(1.0, 2 * tail)
 
 
+def sign_flip_test(diffs: list[int]) -> float:
+    """Two-sided exact p that per-cluster differences this far from zero arise when each
+    cluster's sign is a coin flip (the sign test over clusters, weighted by their size)."""
+    if not any(diffs):
+        return 1.0
+    obs = abs(sum(diffs))
+    flips = list(itertools.product((1, -1), repeat=len(diffs)))
+    return sum(abs(sum(s * d for s, d in zip(f, diffs))) >= obs for f in flips) / len(flips)
+
+
+def by_floor_plan(a: dict[str, dict], b: dict[str, dict], ids: list[str]) -> dict[str, dict]:
+    out: dict[str, dict] = defaultdict(lambda: {"episodes": 0, "success_a": 0, "success_b": 0,
+                                                "gained": 0, "lost": 0})
+    for i in ids:
+        r = out[b[i].get("floor_plan", "?")]
+        sa, sb = bool(a[i]["success"]), bool(b[i]["success"])
+        r["episodes"] += 1
+        r["success_a"] += sa
+        r["success_b"] += sb
+        r["gained"] += sb and not sa
+        r["lost"] += sa and not sb
+    return dict(sorted(out.items()))
+
+
 def compare(a: dict[str, dict], b: dict[str, dict]) -> dict:
     ids = sorted(set(a) & set(b))
     if not ids:
@@ -49,6 +81,7 @@ def compare(a: dict[str, dict], b: dict[str, dict]) -> dict:
     lost = [i for i in ids if a[i]["success"] and not b[i]["success"]]
     gc = [b[i]["goal_satisfied"] / b[i]["goal_total"] - a[i]["goal_satisfied"] / a[i]["goal_total"]
           for i in ids]
+    plans = by_floor_plan(a, b, ids)
     return {"episodes": len(ids),
             "same_actions": sum(a[i]["actions"] == b[i]["actions"] for i in ids),
             "success_a": sum(bool(a[i]["success"]) for i in ids),
@@ -57,6 +90,8 @@ def compare(a: dict[str, dict], b: dict[str, dict]) -> dict:
             "gc_diff": sum(gc) / len(ids),
             "steps_a": sum(a[i]["steps"] for i in ids) / len(ids),
             "steps_b": sum(b[i]["steps"] for i in ids) / len(ids),
+            "floor_plans": plans,
+            "floor_plan_p": sign_flip_test([r["gained"] - r["lost"] for r in plans.values()]),
             "gained_ids": gained, "lost_ids": lost}
 
 
@@ -74,6 +109,11 @@ def main() -> None:
           f"successes A {r['success_a']}, B {r['success_b']}: B gained {r['gained']}, lost "
           f"{r['lost']} (sign test p = {r['sign_p']:.3f}); GC B - A {r['gc_diff']:+.3f}; "
           f"steps/episode {r['steps_a']:.0f} -> {r['steps_b']:.0f}")
+    plans = r["floor_plans"]
+    print(f"over {len(plans)} floor plans (sign-flip test over them p = {r['floor_plan_p']:.3f}):")
+    for name, q in plans.items():
+        print(f"  {name}: {q['episodes']} episodes, A {q['success_a']}, B {q['success_b']} "
+              f"(gained {q['gained']}, lost {q['lost']})")
 
 
 if __name__ == "__main__":

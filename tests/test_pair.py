@@ -44,3 +44,20 @@ def test_the_sign_test_is_the_exact_two_sided_binomial(pair):
 def test_a_folder_without_lines_is_refused(pair, tmp_path):
     with pytest.raises(SystemExit, match="no episode lines"):
         pair.lines(str(tmp_path))
+
+
+def test_floor_plans_are_counted_apart_and_tested_as_clusters(pair):
+    def run(successes):
+        return {f"ep{i}": {**_line(i, s, 2 * s, ["A"]), "floor_plan": f"FP{i % 3}"}
+                for i, s in enumerate(successes)}
+
+    a = run([True] * 6 + [False] * 3)
+    b = run([False] * 6 + [True] * 3)          # FP0, FP1, FP2 each lose 2, gain 1
+    r = pair.compare(a, b)
+    assert list(r["floor_plans"]) == ["FP0", "FP1", "FP2"]
+    assert all((q["episodes"], q["gained"], q["lost"]) == (3, 1, 2)
+               for q in r["floor_plans"].values())
+    # three houses all -1: only the two all-same-sign patterns of 8 reach |-3|
+    assert r["floor_plan_p"] == pytest.approx(2 / 8)
+    assert pair.sign_flip_test([0, 0]) == 1.0
+    assert pair.sign_flip_test([-11, -7, 4]) == pytest.approx(4 / 8)   # 22, 14 and their negatives
