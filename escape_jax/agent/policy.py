@@ -28,6 +28,13 @@ monitor's vector):
              unseen after `explore_budget` destinations is looked for inside the closed
              receptacles of the map (opened, looked into, closed again); a sink basin not
              in the map is looked for by its faucet
+  inspect    (`inspect_limit` > 0) a target still unseen after `inspect_after` destinations is
+             looked for first on the open receptacles where ALFRED's expert finds its type
+             (`priors.WHERE_FOUND`: a knife on a counter top or a dining table), most likely
+             type first, the nearest of its unsearched mapped cells, up to `inspect_limit`
+             of them a subgoal: the agent stands by the cell, faces it and looks around, and
+             acts on the target when its mask shows (a small thing is a few pixels from
+             across the room, and a map mostly learns it from close by)
   give up    Stop after `give_up_after` destinations
   steady     a learned map changes its mind from one view to the next (a cell is free
              floor seen one way and furniture the other, a target cell is likelier than
@@ -56,7 +63,7 @@ from escape_jax import categories as cat
 from escape_jax.agent.navigation import NavMap, disk, facing_yaw, frontier, turn_actions
 from escape_jax.agent.perception import THRESHOLD
 from escape_jax.agent.pose import START_HORIZON, Pose
-from escape_jax.agent.priors import interaction_horizon
+from escape_jax.agent.priors import interaction_horizon, likely_places
 from escape_jax.expert import nav as navlib
 
 MOVE, STOP = navlib.MOVE, "Stop"
@@ -93,6 +100,8 @@ class PolicyConfig:
     sway_after: int = 2           # routes dropped before a MoveAhead: read the map near only
     check_ahead: int = 3          # ... for the route's first MoveAheads (the cells seen best)
     target_threshold: float = 0.3  # a target cell: its map probability above this
+    inspect_limit: int = 0        # likely receptacles inspected a subgoal (0: off)
+    inspect_after: int = 1        # destinations explored before the first inspection
     act_within: float = 0.0       # metres: act only on a mask whose median depth is within
                                   # this (0: off; the simulator's reach is 1.5 m)
     horizon_min: int = -30
@@ -105,6 +114,9 @@ class PolicyConfig:
     def __post_init__(self):
         if not 0.0 < self.target_threshold < 1.0:
             raise ValueError(f"target_threshold must lie in (0, 1), got {self.target_threshold}")
+        if self.inspect_limit < 0 or self.inspect_after < 0:
+            raise ValueError(f"inspect_limit and inspect_after must be >= 0, got "
+                             f"{self.inspect_limit}, {self.inspect_after}")
         if self.act_within < 0:
             raise ValueError(f"act_within must be >= 0 (0: off), got {self.act_within}")
         if self.grid < 8 or self.cell <= 0 or self.reach <= 0:
@@ -143,7 +155,7 @@ class Policy:
         self.acted_cell = None       # the cell the last interaction aimed at
         self.acted_on = ()           # the classes it meant to act on (a search: the receptacle)
         self.put_cells = None        # pick_two: where the first object went
-        self.search = None           # {"cls", "cell", "stage": open | check | close}
+        self.search = None           # {"cls", "cell", "stage": open | check | close | look}
         self.searched = np.zeros((g, g), bool)
         self.seen = [False] * len(self.subgoals)
         self.idle = 0                # steps since the last successful move or interaction
@@ -230,6 +242,9 @@ class Policy:
         if mask is not None and self._may_interact(view, classes) and self._near(view, mask):
             self.acted_cell = self._cell_under(view, classes, mask)
             self.acted_on = tuple(classes)
+            if self._looking():              # the target is on the inspected receptacle
+                self.stats["found_inspecting"] += 1
+                self._end_search()
             return self._issue(action, mask, kind)
         if self.queue:
             return self._issue(self.queue.popleft())
@@ -275,10 +290,14 @@ class Policy:
                      if sc > 0 or not self._back_out()]    # taken back out: from in there
         return parts[0] if parts else None
 
+    def _looking(self) -> bool:
+        """An inspection: a search that looks at a receptacle for the target, opening nothing."""
+        return self.search is not None and self.search["stage"] == "look"
+
     def _may_interact(self, view, classes) -> bool:
         if self.search is not None and self.search["stage"] == "check":
             return False
-        if self.search is None and self.bad_stands[self._cell()]:
+        if (self.search is None or self._looking()) and self.bad_stands[self._cell()]:
             return False                     # it failed from here already: try elsewhere
         if self.mode == "arrive":
             return True
@@ -378,8 +397,8 @@ class Policy:
         return float(np.hypot(*(np.array(self._cell()) - c))) * self.cfg.cell <= 1.5
 
     def _interaction(self):
-        """(action, target classes, kind) of the next interaction."""
-        if self.search is not None:
+        """(action, target classes, kind) of the next interaction (inspecting: the subgoal's)."""
+        if self.search is not None and not self._looking():
             action = "CloseObject" if self.search["stage"] == "close" else "OpenObject"
             return action, (self.search["cls"],), "search"
         return self.subgoals[self.k][0], self.targets(), "subgoal"
@@ -393,6 +412,7 @@ class Policy:
         self.stand_fails = collections.Counter()
         self.attempts = 0
         self.explored = 0
+        self.inspected = 0
         self.looks: list[int] = []
 
     def _subgoal_done(self) -> None:
@@ -548,8 +568,11 @@ class Policy:
         return False
 
     def _stand_failed(self) -> None:
-        """The target could not be acted on from this cell."""
+        """The target could not be acted on from this cell (inspecting: was not seen from it)."""
         self.mode = ""
+        if self._looking():
+            self._end_search()
+            return
         self.bad_stands[self._cell()] = True
         if self.target_cell is None:
             return
@@ -577,6 +600,8 @@ class Policy:
         if self.stats["destinations"] > self.cfg.give_up_after:
             self.done, self.ended_by = True, "give_up"
             return self._issue(STOP)
+        if self._start_inspection(view):
+            return None
         if self.explored > self.cfg.explore_budget and self._start_search(view):
             return None
         nav = self.nav.navigable
@@ -610,6 +635,28 @@ class Policy:
         self.stats["searches"] += 1
         return True
 
+    def _start_inspection(self, view) -> bool:
+        """Inspect the nearest unsearched mapped cell of the likeliest open receptacle type
+        that holds the (unseen) target in ALFRED's train plans."""
+        g = self.subgoal()
+        if (g is None or self.inspected >= self.cfg.inspect_limit
+                or self.explored < self.cfg.inspect_after or g[1] not in cat.PICKUPABLE):
+            return False
+        here = np.array(self._cell())
+        for place, _ in likely_places(g[1]):
+            cls = cat.CLASS_ID[place]
+            cells = (view.top == cls) & ~self.searched
+            if cls in SEARCHED or not cells.any():
+                continue
+            idx = np.argwhere(cells)
+            best = tuple(int(v) for v in idx[np.argmin(np.hypot(*(idx - here).T))])
+            self.search = {"cls": cls, "cell": best, "stage": "look"}
+            self.target_cell, self.route, self.mode = None, [], ""
+            self.inspected += 1
+            self.stats["inspections"] += 1
+            return True
+        return False
+
     def _search_step(self, ok: bool) -> None:
         if not ok:
             self.stats["interaction_failures"] += 1
@@ -629,11 +676,15 @@ class Policy:
             self.mode, self.looks = "arrive", []
 
     def _end_search(self) -> None:
+        """The search is over; an inspection leaves the count of destinations explored as it
+        is (the closed receptacles wait for `explore_budget` more)."""
+        looked = self._looking()
         if self.search is not None:
-            self.searched |= disk(self.cfg.grid, self.search["cell"], 2)
+            self.searched |= disk(self.cfg.grid, self.search["cell"], 3 if looked else 2)
         self.search, self.target_cell = None, None
         self.mode, self.route = "", []
-        self.explored = 0
+        if not looked:
+            self.explored = 0
 
 
 def _around(part: np.ndarray, other: np.ndarray) -> float:

@@ -227,3 +227,49 @@ def test_a_faint_target_cell_is_a_target_only_under_a_lower_threshold(threshold)
                                 mask=blob())]
     assert ("PickupObject" in acts) == (threshold < 0.3)
     assert bool(p.seen[0]) == (threshold < 0.3)
+
+
+def _with_counter(v, cells):
+    """`v` with CounterTop mapped on `cells` (an obstacle, not navigable)."""
+    for c in cells:
+        v.top[c] = COUNTER
+        v.navigable[c], v.obstacle[c] = False, True
+    return v
+
+
+def test_an_unseen_target_is_looked_for_where_alfred_finds_its_type():
+    """An Apple is most often found on a counter top (priors.WHERE_FOUND): after a destination
+    the agent stands by the mapped counter, faces it, and picks the apple its mask shows
+    there; with inspect_limit 0 (the default) it only explores."""
+    counter = [(12, 19), (13, 19)]
+    for limit in (0, 2):
+        p = policy(aep=False, inspect_limit=limit)
+        acts = []
+        for _ in range(150):
+            p.observe(True)
+            at_counter = p.search is not None and p.search["stage"] == "look" and p.mode == "arrive"
+            v = _with_counter(view(p, floor=room(), mask=blob() if at_counter else None), counter)
+            a, m = p.decide(v)
+            acts.append(a)
+            if a == "PickupObject":
+                break
+        if limit == 0:
+            assert "PickupObject" not in acts and p.stats["inspections"] == 0
+            continue
+        assert acts[-1] == "PickupObject" and p.stats["found_inspecting"] == 1
+        assert p.stats["inspections"] == 1 and p.search is None and p.searched[12, 19]
+        c = p._cell()
+        assert np.hypot(c[0] - 12, c[1] - 19) <= 4          # within 1 m of the counter
+
+
+def test_an_inspection_that_shows_nothing_moves_on_to_the_next_cell_and_stops_at_its_limit():
+    p = policy(aep=False, inspect_limit=2, inspect_after=0)
+    counter = [(12, 19), (5, 19), (19, 12)]
+    for _ in range(400):
+        p.observe(True)
+        p.decide(_with_counter(view(p, floor=room()), counter))
+    assert p.stats["inspections"] == 2 and p.inspected == 2
+    assert sum(bool(p.searched[c]) for c in counter) == 2     # two of the three looked at
+    assert p.k == 0 and p.search is None and p.stats["destinations"] >= 2
+    with pytest.raises(ValueError, match="inspect_limit"):
+        PolicyConfig(inspect_limit=-1)

@@ -19,8 +19,8 @@ FIELDS = {"id", "split", "task_id", "ann_index", "floor_plan", "task_type", "ins
           "subgoals_done", "subgoals_total", "ended_by", "target_seen", "target_in_view",
           "target_in_view_steps", "target_best_prob", "nav_failures", "interaction_failures",
           "interactions_done", "interactions_other_class", "interaction_errors",
-          "failed_interactions_other_class",
-          "searches", "trusted_plan_after", "near_checks_after", "failures", "seconds",
+          "failed_interactions_other_class", "searches", "inspections", "found_inspecting",
+          "trusted_plan_after", "near_checks_after", "failures", "seconds",
           "actions", "failure"}
 
 
