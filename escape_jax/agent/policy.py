@@ -32,9 +32,11 @@ monitor's vector):
              looked for first on the open receptacles where ALFRED's expert finds its type
              (`priors.WHERE_FOUND`: a knife on a counter top or a dining table), most likely
              type first, the nearest of its unsearched mapped cells, up to `inspect_limit`
-             of them a subgoal: the agent stands by the cell, faces it and looks around, and
-             acts on the target when its mask shows (a small thing is a few pixels from
-             across the room, and a map mostly learns it from close by)
+             of them a subgoal: the agent stands by the cell, faces it and looks around, so
+             that the map sees it from close by (a small thing is a few pixels from across
+             the room); it acts when the monitor says the target is manipulable there, or
+             approaches the target once the map holds it, as everywhere else (a mask alone
+             is not trusted: the learned masks fire on other things)
   give up    Stop after `give_up_after` destinations
   steady     a learned map changes its mind from one view to the next (a cell is free
              floor seen one way and furniture the other, a target cell is likelier than
@@ -242,7 +244,7 @@ class Policy:
         if mask is not None and self._may_interact(view, classes) and self._near(view, mask):
             self.acted_cell = self._cell_under(view, classes, mask)
             self.acted_on = tuple(classes)
-            if self._looking():              # the target is on the inspected receptacle
+            if self._looking():              # the monitor: the target is right here
                 self.stats["found_inspecting"] += 1
                 self._end_search()
             return self._issue(action, mask, kind)
@@ -299,8 +301,8 @@ class Policy:
             return False
         if (self.search is None or self._looking()) and self.bad_stands[self._cell()]:
             return False                     # it failed from here already: try elsewhere
-        if self.mode == "arrive":
-            return True
+        if self.mode == "arrive" and not self._looking():
+            return True                      # at a stand the map chose: act on the mask
         if not self.cfg.aep or self.mode == "scan":
             return False
         return any(view.manipulable[c] > THRESHOLD for c in classes if c >= 0)

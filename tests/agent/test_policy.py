@@ -239,25 +239,32 @@ def _with_counter(v, cells):
 
 def test_an_unseen_target_is_looked_for_where_alfred_finds_its_type():
     """An Apple is most often found on a counter top (priors.WHERE_FOUND): after a destination
-    the agent stands by the mapped counter, faces it, and picks the apple its mask shows
-    there; with inspect_limit 0 (the default) it only explores."""
+    the agent stands by the mapped counter, faces it, and picks the apple there when the
+    monitor says it is manipulable; its mask alone is not trusted; with inspect_limit 0 (the
+    default) it only explores."""
     counter = [(12, 19), (13, 19)]
-    for limit in (0, 2):
-        p = policy(aep=False, inspect_limit=limit)
-        acts = []
+    for limit, monitor in ((0, True), (2, False), (2, True)):
+        p = policy(inspect_limit=limit)
+        acts, looked = [], 0
         for _ in range(150):
             p.observe(True)
             at_counter = p.search is not None and p.search["stage"] == "look" and p.mode == "arrive"
-            v = _with_counter(view(p, floor=room(), mask=blob() if at_counter else None), counter)
-            a, m = p.decide(v)
+            looked += at_counter
+            v = view(p, floor=room(), mask=blob() if at_counter else None,
+                     manip=[APPLE] if at_counter and monitor else ())
+            a, m = p.decide(_with_counter(v, counter))
             acts.append(a)
             if a == "PickupObject":
                 break
         if limit == 0:
-            assert "PickupObject" not in acts and p.stats["inspections"] == 0
+            assert "PickupObject" not in acts and p.stats["inspections"] == 0 and not looked
+            continue
+        assert p.stats["inspections"] >= 1 and looked and p.searched[12, 19]
+        if not monitor:
+            assert "PickupObject" not in acts and p.stats["found_inspecting"] == 0
             continue
         assert acts[-1] == "PickupObject" and p.stats["found_inspecting"] == 1
-        assert p.stats["inspections"] == 1 and p.search is None and p.searched[12, 19]
+        assert p.stats["inspections"] == 1 and p.search is None
         c = p._cell()
         assert np.hypot(c[0] - 12, c[1] - 19) <= 4          # within 1 m of the counter
 
