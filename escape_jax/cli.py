@@ -119,6 +119,7 @@ def cmd_evaluate(a) -> int:
                         language=a.language, aep=not a.no_aep, seed=a.seed,
                         perception_dir=a.perception_dir, monitor_dir=a.monitor_dir,
                         parser_dir=a.parser_dir, masks=a.masks, mask_cells=a.mask_cells,
+                        target_evidence=a.target_evidence,
                         policy=parse_overrides(PolicyConfig, a.policy_set) or None)
     if a.expert:
         return ev.expert(cfg, a.json)
@@ -310,6 +311,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--mask-cells", action="store_true",
                     help="escape / gt-masks: the asked classes' masks, lifted by the predicted "
                          "depth, mark target cells on the map the policy reads")
+    ev.add_argument("--target-evidence", action="store_true",
+                    help="escape / gt-masks: the memory's own lifted evidence of the asked "
+                         "classes marks target cells too (a checkpoint with lift)")
     ev.add_argument("--instructions", default="steps", choices=("steps", "goal"))
     ev.add_argument("--language", default="parser", choices=("parser", "oracle"))
     ev.add_argument("--no-aep", action="store_true",

@@ -96,13 +96,16 @@ def load(paths) -> list[dict]:
             tag += f" [masks {c['masks']}]"
         if c.get("mask_cells"):                             # --mask-cells
             tag += " [mask cells]"
+        if c.get("target_evidence"):                        # --target-evidence
+            tag += " [target evidence]"
         seed = int(c.get("seed", 0))
         shipped = c["perception"] in ("expert", "oracle") or (
             s.get("checkpoint") == SHIPPED_CHECKPOINTS.get(c["perception"])
             and monitor == SHIPPED_MONITOR)
         current = shipped and (c["perception"] == "expert" or (
             s.get("policy") == REVISION and not sets
-            and c.get("masks", "grounding") == "grounding" and not c.get("mask_cells")))
+            and c.get("masks", "grounding") == "grounding" and not c.get("mask_cells")
+            and not c.get("target_evidence")))
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
                      "language": c["language"], "base": base, "label": base + tag,
                      "name": base + tag + (f" [seed {seed}]" if seed else ""), "seed": seed,

@@ -27,7 +27,11 @@ Sources (`--perception`):
             SQ"), the masks come from 87 static learned queries instead of the memory: the
             2D class vectors scoring the frame's features (logit > 0). With mask_cells (escape and gt-masks),
             each asked class's mask, lifted by the depth head's expected depth, marks the
-            cells it lies on in class_map (a target in view is a target on the map).
+            cells it lies on in class_map (a target in view is a target on the map). With
+            target_evidence (a checkpoint with `lift`), class_map also holds the memory's own
+            lifted evidence of each asked class (`model.lift.class_evidence`, in [0, 1]) where
+            it passes the readout's probability: the readout, fitted per class on the map's
+            mean IoU, can keep a class the 2D side sees (an apple, a cup) near 0 everywhere.
   gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
   film      the depth-projection baseline of FILM / CAPEAM / Prompter, which map without a
             learned memory: each frame's predicted 2D semantics (every class's mask from its
@@ -113,6 +117,7 @@ class Perception:
     params: Any = dataclasses.field(default=None, compare=False, repr=False)
     masks: str = "grounding"      # escape's mask rule (MASK_RULES)
     mask_cells: bool = False      # escape: the masks lifted by predicted depth join class_map
+    target_evidence: bool = False  # escape, gt-masks: the memory's lifted evidence joins class_map
 
     @property
     def is_oracle(self) -> bool:
@@ -161,7 +166,7 @@ class Perception:
         if self.name == "film":
             return _film_step(self.sim, p["mcfg"], p["moncfg"], self.cell)
         return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks,
-                            self.masks, self.mask_cells)
+                            self.masks, self.mask_cells, self.target_evidence)
 
     def params_tree(self):
         if self.is_oracle:
@@ -270,15 +275,19 @@ def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
 
 @functools.lru_cache(maxsize=None)
 def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule: str,
-                 mask_cells: bool):
+                 mask_cells: bool, target_evidence: bool = False):
     from escape_jax import mapping
     from escape_jax.model.depth import expected_depth
+    from escape_jax.model.lift import class_evidence
 
     size = sim.resolution
     manipulable = _manipulable(moncfg, cell)
     if rule != "grounding" and not mcfg.class_embed:
         raise UserError(f"masks={rule} reads the 2D class vectors: the perception checkpoint "
                         f"has class_embed=False")
+    if target_evidence and not mcfg.lift:
+        raise UserError("target_evidence reads the memory's lifted evidence: the perception "
+                        "checkpoint has lift=False")
     if mask_cells and not mcfg.depth_bins:
         raise UserError("mask_cells lifts the masks by the depth head: the perception "
                         "checkpoint has depth_bins=0")
@@ -306,6 +315,10 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule
         if mask_cells:
             seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell, least_px)
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))
+        if target_evidence:
+            ev = class_evidence(mem.evidence, mcfg)[..., jnp.maximum(classes, 0)]
+            ev = jnp.moveaxis(ev, -1, 0) * (classes >= 0)[:, None, None]
+            view = view.replace(class_map=jnp.maximum(view.class_map, ev))
         return mem, view
 
     return _batched(one)
@@ -396,7 +409,8 @@ def check_film(perception_dir=None) -> None:
 
 
 def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
-         masks: str = "grounding", mask_cells: bool = False) -> Perception:
+         masks: str = "grounding", mask_cells: bool = False,
+         target_evidence: bool = False) -> Perception:
     """A source by name; escape, gt-masks and film load the shipped (or given) checkpoints
     (film's must have a depth head and class vectors: `check_film`). `masks` is escape's mask
     rule."""
@@ -415,7 +429,7 @@ def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
     monparams, moncfg = load_monitor(monitor_dir)
     return Perception(name, sim, mcfg.grid_size, mcfg.cell,
                       {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg},
-                      masks, mask_cells)
+                      masks, mask_cells, target_evidence)
 
 
 def numpy_view(view: View) -> View:

@@ -40,6 +40,7 @@ class EvalConfig:
     policy: dict | None = None          # PolicyConfig overrides (`--policy-set KEY=VALUE`)
     masks: str = "grounding"            # escape's mask rule (agent/perception.MASK_RULES)
     mask_cells: bool = False            # escape: masks lifted by predicted depth mark targets
+    target_evidence: bool = False       # escape: the memory's lifted evidence marks targets
 
     def policy_config(self, grid: int, cell: float):
         """The policy's settings: the defaults on the perception's grid, then `policy`."""
@@ -81,6 +82,9 @@ class EvalConfig:
         if self.mask_cells and self.perception not in ("escape", "gt-masks"):
             raise UserError(f"--mask-cells lifts the masks with escape's predicted depth; "
                             f"--perception {self.perception} has none")
+        if self.target_evidence and self.perception not in ("escape", "gt-masks"):
+            raise UserError(f"--target-evidence reads escape's memory; --perception "
+                            f"{self.perception} has none")
         if self.masks != "grounding" and self.perception != "escape":
             raise UserError(f"--masks {self.masks} is a rule for escape's own masks; "
                             f"--perception {self.perception} has its own")
@@ -95,6 +99,7 @@ class EvalConfig:
         tag += "".join(f"-{k}{v}" for k, v in sorted((self.policy or {}).items()))
         tag += "" if self.masks == "grounding" else f"-masks{self.masks}"
         tag += "-maskcells" if self.mask_cells else ""
+        tag += "-targetevidence" if self.target_evidence else ""
         tag += f"-s{self.seed}" + (f"-n{self.episodes}" if self.episodes else "")
         return Path("runs/evaluate") / tag
 
@@ -188,7 +193,7 @@ def main(cfg: EvalConfig, out=None, batch: int = 1, shard=(0, 1), resume: bool =
     seen = {l["id"] for l in done}
     todo = [s for s in chosen if s.id not in seen]
     source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir, cfg.masks,
-                    cfg.mask_cells)
+                    cfg.mask_cells, cfg.target_evidence)
     expert = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
     lines = list(done)
     t0 = time.time()

@@ -110,3 +110,31 @@ def test_the_view_holds_each_source_s_depth(params, frames):  # noqa: F811
     _, view = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
     assert view.depth.dtype == np.float16
     np.testing.assert_allclose(view.depth, bin_centres(MCFG)[1], atol=0.01)  # the forced bin
+
+
+def test_target_evidence_adds_the_memory_s_lifted_evidence_to_the_class_map(params, frames):  # noqa: F811
+    """The readout may keep a class near 0 that the 2D side shows (its bias pushed to -20
+    here): with target_evidence the asked classes' map is the larger of the readout's
+    probability and the memory's own evidence; masks and the navigable map do not change."""
+    from escape_jax.model.lift import class_evidence
+
+    lcfg = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True, lift_share=True)
+    net = mapping.init_params(0, lcfg)
+    net["params"]["lift_readout"]["bias"] = jnp.full(cat.NUM_CLASSES, -20.0)
+    p = {**params, "mapping": net, "mcfg": lcfg}
+    classes = jnp.array([[A, B, -1]] * 2, jnp.int32)
+    views, states = {}, {}
+    for on in (False, True):
+        src = P.Perception("escape", CFG, lcfg.grid_size, lcfg.cell, p, target_evidence=on)
+        states[on], views[on] = src.step(src.init(2), frames, POSES, np.ones(2, bool), classes,
+                                         None)
+    ev = np.asarray(class_evidence(states[True].evidence, lcfg))[..., [A, B]]
+    want = np.maximum(views[False].class_map[:, :2], np.moveaxis(ev, -1, 1))
+    np.testing.assert_allclose(views[True].class_map[:, :2], want, rtol=1e-6)
+    assert (views[True].class_map[:, :2] > views[False].class_map[:, :2] + 0.1).any()
+    assert not views[True].class_map[:, 2].any()                        # nothing asked
+    for field in ("masks", "navigable", "obstacle", "top"):
+        np.testing.assert_array_equal(getattr(views[True], field), getattr(views[False], field))
+    with pytest.raises(UserError, match="lift=False"):
+        src = P.Perception("escape", CFG, MCFG.grid_size, MCFG.cell, params, target_evidence=True)
+        src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
