@@ -11,9 +11,9 @@ picks it up (the location of the plan's GotoLocation before the PickupObject, ov
 6,380 plans), as (receptacle type, share) of the plans, shares >= `MIN_SHARE`, most likely
 first; the object's own type (found on the floor or where no receptacle is named) is left
 out. A knife is on a counter top in 54% of the plans and on a dining table in 29%; a book on
-a bed in 48%. The policy may inspect those receptacles first (`PolicyConfig.inspect_limit`):
-FILM's semantic search policy learns the same kind of prior from maps. `where_found`
-recomputes it.
+a bed in 48%. The policy may inspect those receptacles first (`PolicyConfig.inspect_limit`,
+off: with the shipped checkpoint it did not help, docs/agent.md); FILM's semantic search
+policy learns the same kind of prior from maps. `where_found` recomputes it.
 """
 
 from __future__ import annotations
