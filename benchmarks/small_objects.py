@@ -57,8 +57,7 @@ def main() -> None:
         rec = ds[i]
         w = ds.window_arrays([(rec, 0)], a.frames, mcfg.grid_size, render, maps=False)
         last = min(a.frames, rec.length + 1)
-        logits, semantic = frame_2d(jnp.asarray(w["rgb"][0][:last]))
-        logits, semantic = np.asarray(logits), np.asarray(semantic)
+        logits, semantic = (np.asarray(x) for x in frame_2d(jnp.asarray(w["rgb"][0])))  # one shape
         for t in range(last):
             inst, sem = w["instance"][0][t], w["semantic"][0][t]
             for k in np.unique(inst[inst >= 0]):

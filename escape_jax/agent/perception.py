@@ -85,6 +85,11 @@ class View:
         return jax.tree.map(lambda a: a[i], self)
 
 
+def _asked_maps(maps, classes):
+    """f32[K, G, G]: the asked classes' planes of per-class maps f32[G, G, 87] (0 for -1)."""
+    return jnp.moveaxis(maps[..., jnp.maximum(classes, 0)], -1, 0) * (classes >= 0)[:, None, None]
+
+
 def _summary(probs, classes, masks, manip, depth) -> View:
     """One lane's View from its map probabilities f32[G, G, 87], asked classes i32[K], masks
     bool[K, H, W], manipulable f32[87] and z-depth f32[H, W] (None: no depth, NaN)."""
@@ -94,7 +99,7 @@ def _summary(probs, classes, masks, manip, depth) -> View:
     best = jnp.argmax(jnp.where(on, probs, -1.0), -1)
     top = jnp.where(jnp.any(on, -1), best, 255).astype(jnp.uint8)
     asked = classes >= 0
-    cmap = jnp.moveaxis(probs[..., jnp.maximum(classes, 0)], -1, 0) * asked[:, None, None]
+    cmap = _asked_maps(probs, classes)
     if depth is None:
         depth = jnp.full(masks.shape[1:], jnp.nan)
     return View(navigable=floor & ~others, obstacle=others, top=top, class_map=cmap,
@@ -316,8 +321,7 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule
             seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell, least_px)
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))
         if target_evidence:
-            ev = class_evidence(mem.evidence, mcfg)[..., jnp.maximum(classes, 0)]
-            ev = jnp.moveaxis(ev, -1, 0) * (classes >= 0)[:, None, None]
+            ev = _asked_maps(class_evidence(mem.evidence, mcfg), classes)
             view = view.replace(class_map=jnp.maximum(view.class_map, ev))
         return mem, view
 

@@ -175,7 +175,7 @@ def where_found(trajs, min_share: float = MIN_SHARE) -> dict[str, tuple[tuple[st
         total = sum(c.values())
         rows = sorted(((r, round(n / total, 2)) for r, n in c.items() if r != obj),
                       key=lambda x: (-x[1], x[0]))
-        kept = tuple((r, v) for r, v in rows if v >= min_share and r in by_lower.values())
+        kept = tuple((r, v) for r, v in rows if v >= min_share and r in cat.CLASS_ID)
         if kept:
             out[obj] = kept
     return out
