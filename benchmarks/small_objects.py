@@ -6,19 +6,22 @@ spoon, an apple) is in view for hundreds of steps while its best map probability
 class vectors scoring the frame's features; the splat takes the winning class), so this
 scores that side alone: on the first `--trajectories` trajectories x `--frames` frames of
 `--data`, each instance of a small (pickupable) class in view, binned by its pixel area at
-the model's input size, counts as
+the 128 px input (the shipped model's; an input of another `--image-size` bins each area
+scaled to 128 px so rows compare), counts as
 
 * `won`: at least `--share` of its pixels have its class as their likeliest (what lift_winner
   and the film source lift);
 * `fired`: at least `--share` of its pixels have its class's logit > 0 (what the film and
   static masks hold).
 
-    python benchmarks/small_objects.py [--perception-dir DIR] [--data runs/data/dev_unseen] [--json]
+    python benchmarks/small_objects.py [--perception-dir DIR] [--data runs/data/dev_unseen]
+        [--image-size N] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import jax
@@ -31,7 +34,7 @@ from escape_jax.config import SimConfig
 from escape_jax.eval.run_perception import load_perception
 from escape_jax.records import TrajectoryDataset, batched_renderer
 
-AREAS = (0, 8, 32, 128, 512)          # pixel-area bins at the model's input size
+AREAS = (0, 8, 32, 128, 512)          # pixel-area bins at a 128 px input
 SMALL = np.array([c in cat.PICKUPABLE for c in cat.CLASSES])
 
 
@@ -42,9 +45,13 @@ def main() -> None:
     ap.add_argument("--trajectories", type=int, default=40)
     ap.add_argument("--frames", type=int, default=32)
     ap.add_argument("--share", type=float, default=0.25)
+    ap.add_argument("--image-size", type=int, default=None,
+                    help="model input (and render) size; default: the checkpoint's")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     params, mcfg, meta = load_perception(a.perception_dir)
+    if a.image_size:
+        mcfg = dataclasses.replace(mcfg, image_size=a.image_size)
     size = mcfg.image_size
     sim = SimConfig.default(resolution=size)
     ds = TrajectoryDataset(a.data)
@@ -65,7 +72,7 @@ def main() -> None:
                 c = int(np.bincount(sem[on]).argmax())
                 if not SMALL[c]:
                     continue
-                area = int(on.sum())
+                area = on.sum() * (128 / size) ** 2
                 b = int(np.searchsorted(AREAS, area, side="right")) - 1
                 won = float((semantic[t][on] == c).mean() >= a.share)
                 fired = float((logits[t, c][on] > 0).mean() >= a.share)

@@ -119,7 +119,7 @@ def cmd_evaluate(a) -> int:
                         language=a.language, aep=not a.no_aep, seed=a.seed,
                         perception_dir=a.perception_dir, monitor_dir=a.monitor_dir,
                         parser_dir=a.parser_dir, masks=a.masks, mask_cells=a.mask_cells,
-                        target_evidence=a.target_evidence,
+                        target_evidence=a.target_evidence, nav_max=a.nav_max,
                         policy=parse_overrides(PolicyConfig, a.policy_set) or None)
     if a.expert:
         return ev.expert(cfg, a.json)
@@ -314,6 +314,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--target-evidence", action="store_true",
                     help="escape / gt-masks: the memory's own lifted evidence of the asked "
                          "classes marks target cells too (a checkpoint with lift)")
+    ev.add_argument("--nav-max", action="store_true",
+                    help="escape / gt-masks: navigable cells and obstacles from the map read "
+                         "without lift_share's share, targets with it (a checkpoint with "
+                         "lift_share)")
     ev.add_argument("--instructions", default="steps", choices=("steps", "goal"))
     ev.add_argument("--language", default="parser", choices=("parser", "oracle"))
     ev.add_argument("--no-aep", action="store_true",

@@ -98,6 +98,8 @@ def load(paths) -> list[dict]:
             tag += " [mask cells]"
         if c.get("target_evidence"):                        # --target-evidence
             tag += " [target evidence]"
+        if c.get("nav_max"):                                # --nav-max
+            tag += " [nav max]"
         seed = int(c.get("seed", 0))
         shipped = c["perception"] in ("expert", "oracle") or (
             s.get("checkpoint") == SHIPPED_CHECKPOINTS.get(c["perception"])
@@ -105,7 +107,7 @@ def load(paths) -> list[dict]:
         current = shipped and (c["perception"] == "expert" or (
             s.get("policy") == REVISION and not sets
             and c.get("masks", "grounding") == "grounding" and not c.get("mask_cells")
-            and not c.get("target_evidence")))
+            and not c.get("target_evidence") and not c.get("nav_max")))
         rows.append({"path": str(p), "split": c["split"], "instructions": c["instructions"],
                      "language": c["language"], "base": base, "label": base + tag,
                      "name": base + tag + (f" [seed {seed}]" if seed else ""), "seed": seed,

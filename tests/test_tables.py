@@ -122,12 +122,14 @@ def test_the_readme_shows_the_shipped_agent_of_today_on_the_most_episodes(tables
                         summary("agree", 900, masks="agree"),
                         summary("cells", 900, mask_cells=True),
                         summary("evidence", 900, target_evidence=True),
+                        summary("navmax", 900, nav_max=True),
                         summary("sq", 900, masks="static"),
                         summary("oracle", 40, perception="oracle", checkpoint=None),
                         summary("expert", 620, perception="expert", checkpoint=None, policy=None)])
     names = {r["name"] for r in rows}
     assert {f"escape ({shipped}) [masks agree]", f"escape ({shipped}) [mask cells]",
-            f"escape ({shipped}) [target evidence]", f"escape w/ SQ ({shipped})"} <= names
+            f"escape ({shipped}) [target evidence]", f"escape ({shipped}) [nav max]",
+            f"escape w/ SQ ({shipped})"} <= names
     top = tables.headline(rows)
     assert sorted((r["name"], r["summary"]["metrics"]["all"]["n"]) for r in top) == [
         (f"escape ({shipped})", 620), ("expert", 620), ("oracle", 40)]

@@ -32,6 +32,8 @@ Sources (`--perception`):
             lifted evidence of each asked class (`model.lift.class_evidence`, in [0, 1]) where
             it passes the readout's probability: the readout, fitted per class on the map's
             mean IoU, can keep a class the 2D side sees (an apple, a cup) near 0 everywhere.
+            With nav_max (a checkpoint with `lift_share`), navigable, obstacle and top come
+            from the same memory read without the share (`unshared_logits`), class_map with.
   gt-masks  as escape, masks from the true semantic image (the paper's "w/ GT masks").
   film      the depth-projection baseline of FILM / CAPEAM / Prompter, which map without a
             learned memory: each frame's predicted 2D semantics (every class's mask from its
@@ -123,6 +125,7 @@ class Perception:
     masks: str = "grounding"      # escape's mask rule (MASK_RULES)
     mask_cells: bool = False      # escape: the masks lifted by predicted depth join class_map
     target_evidence: bool = False  # escape, gt-masks: the memory's lifted evidence joins class_map
+    nav_max: bool = False         # escape, gt-masks: navigable / obstacle / top without the share
 
     @property
     def is_oracle(self) -> bool:
@@ -171,7 +174,7 @@ class Perception:
         if self.name == "film":
             return _film_step(self.sim, p["mcfg"], p["moncfg"], self.cell)
         return _escape_step(self.sim, p["mcfg"], p["moncfg"], self.cell, self.gt_masks,
-                            self.masks, self.mask_cells, self.target_evidence)
+                            self.masks, self.mask_cells, self.target_evidence, self.nav_max)
 
     def params_tree(self):
         if self.is_oracle:
@@ -278,9 +281,26 @@ def lifted_masks(masks, depth, pose, sim: SimConfig, grid: int, cell: float,
     return jax.vmap(one)(masks)
 
 
+def unshared_logits(params, mcfg, mem, map_logits):
+    """f32[G, G, 87]: the map logits with the lift's evidence read as its running maximum
+    alone, as a checkpoint switched to `lift_share=False` reads the same memory. The share
+    rule keeps a class off a cell where it is a small part of what was lifted there: right
+    for targets (fewer false ones), wrong for obstacles, which it thins into unknown or
+    Floor-only cells the agent then walks into (docs/agent.md, "Navigation without the
+    share"). The readout is linear in the evidence: only its two reads differ."""
+    from escape_jax.model.lift import LiftReadout
+
+    readout = {"params": params["params"]["lift_readout"]}
+    plain = dataclasses.replace(mcfg, lift_share=False)
+    k = mcfg.num_classes
+    delta = (LiftReadout(plain).apply(readout, mem.evidence[..., :k])
+             - LiftReadout(mcfg).apply(readout, mem.evidence))
+    return map_logits + delta.reshape(map_logits.shape)
+
+
 @functools.lru_cache(maxsize=None)
 def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule: str,
-                 mask_cells: bool, target_evidence: bool = False):
+                 mask_cells: bool, target_evidence: bool = False, nav_max: bool = False):
     from escape_jax import mapping
     from escape_jax.model.depth import expected_depth
     from escape_jax.model.lift import class_evidence
@@ -296,6 +316,10 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule
     if mask_cells and not mcfg.depth_bins:
         raise UserError("mask_cells lifts the masks by the depth head: the perception "
                         "checkpoint has depth_bins=0")
+    if nav_max and not (mcfg.lift and mcfg.lift_share):
+        raise UserError("nav_max reads the lift's running maximum beside lift_share's share: "
+                        f"the perception checkpoint has lift={mcfg.lift}, "
+                        f"lift_share={mcfg.lift_share}")
     if mask_cells:                       # as small a mask as the default policy acts on
         from escape_jax.agent.policy import PolicyConfig
         least_px = PolicyConfig().least_mask_px(size * size)
@@ -317,6 +341,11 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule
         depth = None if out.depth_logits is None else expected_depth(out.depth_logits, mcfg, size)
         view = _summary(probs, classes, masks,
                         manipulable(params["monitor"], frame.rgb, probs, pose), depth)
+        if nav_max:
+            nav = _summary(jax.nn.sigmoid(unshared_logits(params["mapping"], mcfg, mem,
+                                                          out.map_logits)),
+                           classes, masks, view.manipulable, depth)
+            view = view.replace(navigable=nav.navigable, obstacle=nav.obstacle, top=nav.top)
         if mask_cells:
             seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell, least_px)
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))
@@ -414,7 +443,7 @@ def check_film(perception_dir=None) -> None:
 
 def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
          masks: str = "grounding", mask_cells: bool = False,
-         target_evidence: bool = False) -> Perception:
+         target_evidence: bool = False, nav_max: bool = False) -> Perception:
     """A source by name; escape, gt-masks and film load the shipped (or given) checkpoints
     (film's must have a depth head and class vectors: `check_film`). `masks` is escape's mask
     rule."""
@@ -433,7 +462,7 @@ def load(name: str, sim: SimConfig, perception_dir=None, monitor_dir=None,
     monparams, moncfg = load_monitor(monitor_dir)
     return Perception(name, sim, mcfg.grid_size, mcfg.cell,
                       {"mapping": mparams, "mcfg": mcfg, "monitor": monparams, "moncfg": moncfg},
-                      masks, mask_cells, target_evidence)
+                      masks, mask_cells, target_evidence, nav_max)
 
 
 def numpy_view(view: View) -> View:

@@ -41,6 +41,7 @@ class EvalConfig:
     masks: str = "grounding"            # escape's mask rule (agent/perception.MASK_RULES)
     mask_cells: bool = False            # escape: masks lifted by predicted depth mark targets
     target_evidence: bool = False       # escape: the memory's lifted evidence marks targets
+    nav_max: bool = False               # escape: walk on the map read without lift_share
 
     def policy_config(self, grid: int, cell: float):
         """The policy's settings: the defaults on the perception's grid, then `policy`."""
@@ -85,6 +86,9 @@ class EvalConfig:
         if self.target_evidence and self.perception not in ("escape", "gt-masks"):
             raise UserError(f"--target-evidence reads escape's memory; --perception "
                             f"{self.perception} has none")
+        if self.nav_max and self.perception not in ("escape", "gt-masks"):
+            raise UserError(f"--nav-max reads escape's memory; --perception "
+                            f"{self.perception} has none")
         if self.masks != "grounding" and self.perception != "escape":
             raise UserError(f"--masks {self.masks} is a rule for escape's own masks; "
                             f"--perception {self.perception} has its own")
@@ -100,6 +104,7 @@ class EvalConfig:
         tag += "" if self.masks == "grounding" else f"-masks{self.masks}"
         tag += "-maskcells" if self.mask_cells else ""
         tag += "-targetevidence" if self.target_evidence else ""
+        tag += "-navmax" if self.nav_max else ""
         tag += f"-s{self.seed}" + (f"-n{self.episodes}" if self.episodes else "")
         return Path("runs/evaluate") / tag
 
@@ -193,7 +198,7 @@ def main(cfg: EvalConfig, out=None, batch: int = 1, shard=(0, 1), resume: bool =
     seen = {l["id"] for l in done}
     todo = [s for s in chosen if s.id not in seen]
     source = P.load(cfg.perception, sim, cfg.perception_dir, cfg.monitor_dir, cfg.masks,
-                    cfg.mask_cells, cfg.target_evidence)
+                    cfg.mask_cells, cfg.target_evidence, cfg.nav_max)
     expert = E.ExpertLengths(Path("runs/cache") / f"expert-{specs[0].split}.jsonl")
     lines = list(done)
     t0 = time.time()

@@ -72,9 +72,10 @@ IMAGE_FIELDS = ("image_size", "fov_deg", "backbone", "width", "num_classes", "ma
                 "class_embed", "fine_masks", "depth_bins", "depth_max")
 
 
-def _image_side(params, donor, old: MappingConfig) -> tuple[dict, str]:
+def _image_side(params, donor, new: MappingConfig) -> tuple[dict, str]:
     """(`params` with the 2D side (`IMAGE_SIDE`) of the exported folder `donor`, the donor's
-    name)."""
+    name); the donor's 2D side must be configured as the output `new` is, switches included
+    (a 2D side trained at 256 px goes into a memory switched to `image_size=256`)."""
     from escape_jax import mapping
     from escape_jax.train.checkpoint import load_params, read_meta
 
@@ -82,7 +83,7 @@ def _image_side(params, donor, old: MappingConfig) -> tuple[dict, str]:
     if meta.get("kind") != "perception":
         raise CheckpointError(f"{donor}: not an exported perception checkpoint")
     theirs = MappingConfig(**meta["mapping"])
-    diff = [f for f in IMAGE_FIELDS if getattr(theirs, f) != getattr(old, f)]
+    diff = [f for f in IMAGE_FIELDS if getattr(theirs, f) != getattr(new, f)]
     if diff:
         raise CheckpointError(f"{donor}: its 2D side differs in {', '.join(diff)}")
     given, _ = load_params(donor, mapping.init_params(0, theirs))
@@ -124,7 +125,7 @@ def switch(src: str | Path, out: str | Path, sets: dict, name: str | None = None
     params, _ = load_params(src, mapping.init_params(0, old))
     record = {"from": meta.get("name", str(src)), "set": sets}
     if image_side:
-        params, record["image_side"] = _image_side(params, image_side, old)
+        params, record["image_side"] = _image_side(params, image_side, new)
     meta = {**meta, "mapping": dataclasses.asdict(new),
             "switches": [*meta.get("switches", []), record], **({"name": name} if name else {})}
     return save_params(out, params, meta, int(meta.get("step", 0)))

@@ -138,3 +138,31 @@ def test_target_evidence_adds_the_memory_s_lifted_evidence_to_the_class_map(para
     with pytest.raises(UserError, match="lift=False"):
         src = P.Perception("escape", CFG, MCFG.grid_size, MCFG.cell, params, target_evidence=True)
         src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)
+
+
+def test_nav_max_reads_the_navigable_layers_as_a_checkpoint_without_the_share(params, frames):  # noqa: F811
+    """nav_max: navigable, obstacle and top are those of the same parameters switched to
+    lift_share=False (the memory's running maximum alone); class_map, masks and the monitor
+    stay the share's. Refused on a checkpoint without the share."""
+    lcfg = MappingConfig.tiny(depth_bins=8, class_embed=True, lift=True, lift_share=True)
+    net = mapping.init_params(0, lcfg)
+    ro = net["params"]["lift_readout"]
+    ro["gain"] = jnp.full(cat.NUM_CLASSES, 40.0)    # a class is on where its evidence > 0.05:
+    ro["bias"] = jnp.full(cat.NUM_CLASSES, -2.0)    # about the median lifted evidence here
+    classes = jnp.array([[A, B, -1]] * 2, jnp.int32)
+
+    def view(cfg, **kw):
+        p = {**params, "mapping": net, "mcfg": cfg}
+        src = P.Perception("escape", CFG, cfg.grid_size, cfg.cell, p, **kw)
+        return src.step(src.init(2), frames, POSES, np.ones(2, bool), classes, None)[1]
+
+    share, plain = view(lcfg), view(dataclasses.replace(lcfg, lift_share=False))
+    mixed = view(lcfg, nav_max=True)
+    for field in ("navigable", "obstacle", "top"):
+        np.testing.assert_array_equal(getattr(mixed, field), getattr(plain, field))
+    assert any(not np.array_equal(getattr(share, f), getattr(plain, f))
+               for f in ("navigable", "obstacle", "top"))   # the two reads differ here
+    for field in ("class_map", "masks", "manipulable"):
+        np.testing.assert_array_equal(getattr(mixed, field), getattr(share, field))
+    with pytest.raises(UserError, match="lift_share=False"):
+        view(dataclasses.replace(lcfg, lift_share=False), nav_max=True)

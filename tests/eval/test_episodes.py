@@ -137,6 +137,7 @@ def test_bad_input_is_one_line_and_writes_nothing(full, tmp_path, capsys, monkey
              (on_data + ["--masks", "agree"], "rule for escape's own masks"),
              (on_data + ["--mask-cells"], "escape's predicted depth"),
              (on_data + ["--target-evidence"], "reads escape's memory"),
+             (on_data + ["--nav-max"], "reads escape's memory"),
              (on_data + ["--policy-set", "inspect_limit=-1"], "inspect_limit"),
              (on_data + ["--out", str(root / "full")], "--resume")]
     for args, msg in cases:

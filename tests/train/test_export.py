@@ -78,3 +78,13 @@ def test_the_image_side_comes_from_the_donor_and_the_rest_stays(src, tmp_path):
     with pytest.raises(CheckpointError, match="differs in depth_max"):
         switch(folder, tmp_path / "out2", {}, image_side=odd)
     assert not (tmp_path / "out2").exists()
+    # the donor is matched against the switched configuration: a 2D side trained at another
+    # input size goes into a memory switched to that size, and not into one left as it was
+    big = dataclasses.replace(LIFT, image_size=2 * LIFT.image_size)
+    at = save_params(tmp_path / "at", theirs, {"kind": "perception",
+                                                "mapping": dataclasses.asdict(big)}, 3)
+    with pytest.raises(CheckpointError, match="differs in image_size"):
+        switch(folder, tmp_path / "out3", {}, image_side=at)
+    _, mcfg, _ = load_perception(switch(folder, tmp_path / "out3",
+                                        {"image_size": big.image_size}, image_side=at))
+    assert mcfg.image_size == big.image_size
