@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The 2D side at a 256 px input (docs/training.md, "The 2D side at 256 px"): the shipped model
-# reads the frame at 128 px, where a knife blade is 1-2 px wide and Spoon, Fork, Knife... are
-# never seen (benchmarks/small_objects.py). From the shipped film_cpu (film_cpu e8 share, FILM),
+# The 2D side at a 256 px input (docs/training.md, "The blind classes are learned out"): the
+# shipped model reads the frame at 128 px, where Spoon, Fork, Knife... are never seen
+# (benchmarks/small_objects.py). From the shipped film_cpu (film_cpu e8 share, FILM),
 #  1. the same parameters switched to image_size=256 -> runs/film_cpu_e8_at256;
 #  2. STEPS (600) image-objective steps at 256 px on runs/data/train (film.sh's recipe, batch
 #     16, lr 5e-4) -> RUN/export (RUN: runs/film_256);
@@ -9,6 +9,7 @@
 #     default 32) with that 2D side (--image-side) -> OUT (runs/splat_256), no joint training;
 #  4. both 2D sides through benchmarks/small_objects.py at their own input size, and OUT through
 #     score_perception.sh (maps, masks; dev_unseen and valid_seen; real and black frames).
+# ~35 minutes of training and ~10 of scoring on the quiet machine.
 # Re-running skips what is done and resumes a stopped stage 2.
 set -euo pipefail
 cd "$(dirname "$0")/.."

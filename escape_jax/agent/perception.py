@@ -286,8 +286,8 @@ def unshared_logits(params, mcfg, mem, map_logits):
     alone, as a checkpoint switched to `lift_share=False` reads the same memory. The share
     rule keeps a class off a cell where it is a small part of what was lifted there: right
     for targets (fewer false ones), wrong for obstacles, which it thins into unknown or
-    Floor-only cells the agent then walks into (docs/agent.md, "Navigation without the
-    share"). The readout is linear in the evidence: only its two reads differ."""
+    Floor-only cells the agent then walks into (docs/agent.md, `--nav-max`). The readout is
+    linear in the evidence: only its two reads differ."""
     from escape_jax.model.lift import LiftReadout
 
     readout = {"params": params["params"]["lift_readout"]}
