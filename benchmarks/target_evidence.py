@@ -35,16 +35,17 @@ READS = ("map", "evidence", "evidence_max")
 def make_run(params, mcfg):
     @jax.jit
     def run(rgb, pose, valid):
-        def body(mem, xs):
+        def body(carry, xs):             # the carry keeps the last valid frame's map only
             frame, p, ok = xs
-            new, out = mapping.mapping_step(params, mem, mapping.Observation(rgb=frame, pose=p))
-            new = jax.tree.map(lambda a, b: jnp.where(ok, a, b), new, mem)
-            return new, jax.nn.sigmoid(out.map_logits)
+            new, out = mapping.mapping_step(params, carry[0],
+                                            mapping.Observation(rgb=frame, pose=p))
+            now = (new, jax.nn.sigmoid(out.map_logits))
+            return jax.tree.map(lambda a, b: jnp.where(ok, a, b), now, carry), None
 
         mem = mapping.init_memory(params, mcfg, (0.0, 0.0))
-        mem, probs = jax.lax.scan(body, mem, (rgb, pose, valid))
-        k = mcfg.num_classes
-        return probs[jnp.sum(valid) - 1], class_evidence(mem.evidence, mcfg), mem.evidence[..., :k]
+        k, g = mcfg.num_classes, mcfg.grid_size
+        (mem, probs), _ = jax.lax.scan(body, (mem, jnp.zeros((g, g, k))), (rgb, pose, valid))
+        return probs, class_evidence(mem.evidence, mcfg), mem.evidence[..., :k]
 
     return run
 

@@ -92,19 +92,24 @@ def _asked_maps(maps, classes):
     return jnp.moveaxis(maps[..., jnp.maximum(classes, 0)], -1, 0) * (classes >= 0)[:, None, None]
 
 
-def _summary(probs, classes, masks, manip, depth) -> View:
-    """One lane's View from its map probabilities f32[G, G, 87], asked classes i32[K], masks
-    bool[K, H, W], manipulable f32[87] and z-depth f32[H, W] (None: no depth, NaN)."""
+def _walk_layers(probs) -> dict:
+    """The View's navigable, obstacle and top layers of map probabilities f32[G, G, 87]."""
     on = probs > THRESHOLD
     floor = on[..., cat.FLOOR_CLASS]
     others = jnp.any(on.at[..., cat.FLOOR_CLASS].set(False), -1)
     best = jnp.argmax(jnp.where(on, probs, -1.0), -1)
     top = jnp.where(jnp.any(on, -1), best, 255).astype(jnp.uint8)
+    return {"navigable": floor & ~others, "obstacle": others, "top": top}
+
+
+def _summary(probs, classes, masks, manip, depth) -> View:
+    """One lane's View from its map probabilities f32[G, G, 87], asked classes i32[K], masks
+    bool[K, H, W], manipulable f32[87] and z-depth f32[H, W] (None: no depth, NaN)."""
     asked = classes >= 0
     cmap = _asked_maps(probs, classes)
     if depth is None:
         depth = jnp.full(masks.shape[1:], jnp.nan)
-    return View(navigable=floor & ~others, obstacle=others, top=top, class_map=cmap,
+    return View(**_walk_layers(probs), class_map=cmap,
                 masks=masks & asked[:, None, None], manipulable=manip,
                 depth=depth.astype(jnp.float16))
 
@@ -342,10 +347,8 @@ def _escape_step(sim: SimConfig, mcfg, moncfg, cell: float, gt_masks: bool, rule
         view = _summary(probs, classes, masks,
                         manipulable(params["monitor"], frame.rgb, probs, pose), depth)
         if nav_max:
-            nav = _summary(jax.nn.sigmoid(unshared_logits(params["mapping"], mcfg, mem,
-                                                          out.map_logits)),
-                           classes, masks, view.manipulable, depth)
-            view = view.replace(navigable=nav.navigable, obstacle=nav.obstacle, top=nav.top)
+            view = view.replace(**_walk_layers(jax.nn.sigmoid(
+                unshared_logits(params["mapping"], mcfg, mem, out.map_logits))))
         if mask_cells:
             seen = lifted_masks(view.masks, depth, pose, sim, mcfg.grid_size, cell, least_px)
             view = view.replace(class_map=jnp.maximum(view.class_map, seen))

@@ -83,12 +83,11 @@ class EvalConfig:
         if self.mask_cells and self.perception not in ("escape", "gt-masks"):
             raise UserError(f"--mask-cells lifts the masks with escape's predicted depth; "
                             f"--perception {self.perception} has none")
-        if self.target_evidence and self.perception not in ("escape", "gt-masks"):
-            raise UserError(f"--target-evidence reads escape's memory; --perception "
-                            f"{self.perception} has none")
-        if self.nav_max and self.perception not in ("escape", "gt-masks"):
-            raise UserError(f"--nav-max reads escape's memory; --perception "
-                            f"{self.perception} has none")
+        for flag, on in (("--target-evidence", self.target_evidence),
+                         ("--nav-max", self.nav_max)):
+            if on and self.perception not in ("escape", "gt-masks"):
+                raise UserError(f"{flag} reads escape's memory; --perception "
+                                f"{self.perception} has none")
         if self.masks != "grounding" and self.perception != "escape":
             raise UserError(f"--masks {self.masks} is a rule for escape's own masks; "
                             f"--perception {self.perception} has its own")
